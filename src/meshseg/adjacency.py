@@ -1,0 +1,266 @@
+"""Mesh topology: vertex stars, unique edges and face adjacency.
+
+Everything here works on vertex indices only (after welding). Two faces are
+adjacent when they share an edge; at a non-manifold edge (3+ faces) every
+pair of its faces is adjacent (ALGORITHM.md D1). Faces that touch only at a
+vertex are not adjacent. A face with a repeated vertex index has fewer than
+three edges: ``(a, a, b)`` has the single edge ``(a, b)``.
+
+`build_topology` computes it all in O(m * valence) without sorting: each
+edge is found through the vertex star of one endpoint, which is faster than
+the sort-and-group that trimesh's ``face_adjacency`` uses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+__all__ = ["Topology", "build_topology"]
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Connectivity of a triangle mesh (no geometry).
+
+    Attributes
+    ----------
+    n_vertices : int
+    faces : (m, 3) int64
+    vertex_face_offsets : (n + 1,) int64
+        CSR offsets: the faces around vertex ``v`` are
+        ``vertex_faces[vertex_face_offsets[v]:vertex_face_offsets[v + 1]]``,
+        ascending.
+    vertex_faces : (s,) int64
+    edges : (e, 2) int64
+        Unique undirected edges, ``edges[:, 0] < edges[:, 1]``, sorted by
+        ``(edges[:, 0], edges[:, 1])``.
+    face_edges : (m, 3) int64
+        Edge id of side ``k`` (corners ``k`` and ``k + 1``) of each face; -1
+        where the side collapses (repeated vertex).
+    edge_face_offsets : (e + 1,) int64
+    edge_faces : (t,) int64
+        CSR: the faces of edge ``i``, ascending.
+    face_pairs : (p, 2) int64
+        Every adjacent face pair once, ``i < j``, sorted by ``(i, j)``.
+    """
+
+    n_vertices: int
+    faces: np.ndarray
+    vertex_face_offsets: np.ndarray
+    vertex_faces: np.ndarray
+    edges: np.ndarray
+    face_edges: np.ndarray
+    edge_face_offsets: np.ndarray
+    edge_faces: np.ndarray
+    face_pairs: np.ndarray
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+    @property
+    def edge_valence(self) -> np.ndarray:
+        """(e,) number of faces on each edge: 1 border, 2 manifold, 3+ non-manifold."""
+        return np.diff(self.edge_face_offsets)
+
+    def face_neighbors(self, f: int) -> np.ndarray:
+        """Faces adjacent to face `f` (sharing an edge), ascending."""
+        out = []
+        for e in self.face_edges[f]:
+            if e >= 0:
+                out.append(self.edge_faces[self.edge_face_offsets[e] : self.edge_face_offsets[e + 1]])
+        if not out:
+            return np.zeros(0, dtype=np.int64)
+        nb = np.unique(np.concatenate(out))
+        return nb[nb != f]
+
+
+def build_topology(faces, n_vertices):
+    """Build the `Topology` of validated `faces` over `n_vertices` vertices.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64, C-contiguous, indices in ``[0, n_vertices)``
+    n_vertices : int
+
+    Returns
+    -------
+    Topology
+    """
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    offsets, star = _vertex_stars(faces, int(n_vertices))
+    edges, face_edges, e_off, e_faces = _edges_and_faces(faces, offsets, star)
+    pairs = _face_pairs(face_edges, e_off, e_faces)
+    return Topology(
+        n_vertices=int(n_vertices),
+        faces=faces,
+        vertex_face_offsets=offsets,
+        vertex_faces=star,
+        edges=edges,
+        face_edges=face_edges,
+        edge_face_offsets=e_off,
+        edge_faces=e_faces,
+        face_pairs=pairs,
+    )
+
+
+@njit(cache=True)
+def _vertex_stars(faces, n):
+    """CSR of the faces around each vertex (a face listed once per distinct corner)."""
+    m = faces.shape[0]
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        counts[a + 1] += 1
+        if b != a:
+            counts[b + 1] += 1
+        if c != a and c != b:
+            counts[c + 1] += 1
+    for v in range(n):
+        counts[v + 1] += counts[v]
+    fill = counts[:-1].copy()
+    star = np.empty(counts[n], dtype=np.int64)
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        star[fill[a]] = f
+        fill[a] += 1
+        if b != a:
+            star[fill[b]] = f
+            fill[b] += 1
+        if c != a and c != b:
+            star[fill[c]] = f
+            fill[c] += 1
+    return counts, star
+
+
+@njit(cache=True)
+def _edges_and_faces(faces, offsets, star):
+    """Unique edges, the edge of each face side, and the faces of each edge.
+
+    Vertex-centric: edge ``(a, b)``, ``a < b``, is found in the star of
+    ``a``; the faces around ``a`` that contain ``b`` are its faces, already
+    ascending because the star is.
+    """
+    m = faces.shape[0]
+    n = offsets.shape[0] - 1
+    face_edges = -np.ones((m, 3), dtype=np.int64)
+    edges = np.empty((3 * m, 2), dtype=np.int64)
+    e_off = np.zeros(3 * m + 1, dtype=np.int64)
+    e_faces = np.empty(3 * m, dtype=np.int64)
+    n_edges = 0
+    n_inc = 0
+    # Each face around a has at most two sides at a: one buffer fits all.
+    cap = 1
+    for a in range(n):
+        cap = max(cap, 2 * (offsets[a + 1] - offsets[a]))
+    buf_b = np.empty(cap, dtype=np.int64)
+    buf_g = np.empty(cap, dtype=np.int64)
+    buf_k = np.empty(cap, dtype=np.int64)
+    order = np.empty(cap, dtype=np.int64)
+    for a in range(n):
+        # Every side (a, b) with b > a of the faces around a: (b, face, side).
+        nb = 0
+        for i in range(offsets[a], offsets[a + 1]):
+            g = star[i]
+            for k in range(3):
+                p = faces[g, k]
+                q = faces[g, (k + 1) % 3]
+                if p == q:
+                    continue
+                if p == a and q > a:
+                    b = q
+                elif q == a and p > a:
+                    b = p
+                else:
+                    continue
+                buf_b[nb] = b
+                buf_g[nb] = g
+                buf_k[nb] = k
+                nb += 1
+        if nb == 0:
+            continue
+        # Group by b, keeping the star order (faces ascending) within a group:
+        # a stable sort on b does both. The edges of a get ids in increasing b.
+        if nb > 32:
+            order[:nb] = np.argsort(buf_b[:nb], kind="mergesort")
+        else:
+            for i in range(nb):
+                x = buf_b[i]
+                j = i - 1
+                while j >= 0 and buf_b[order[j]] > x:
+                    order[j + 1] = order[j]
+                    j -= 1
+                order[j + 1] = i
+        j = 0
+        while j < nb:
+            b = buf_b[order[j]]
+            eid = n_edges
+            edges[eid, 0] = a
+            edges[eid, 1] = b
+            n_edges += 1
+            last_g = -1
+            while j < nb and buf_b[order[j]] == b:
+                g = buf_g[order[j]]
+                face_edges[g, buf_k[order[j]]] = eid
+                if g != last_g:  # (a, b, a) has this edge on two sides
+                    e_faces[n_inc] = g
+                    n_inc += 1
+                    last_g = g
+                j += 1
+            e_off[n_edges] = n_inc
+    return edges[:n_edges].copy(), face_edges, e_off[: n_edges + 1].copy(), e_faces[:n_inc].copy()
+
+
+@njit(cache=True)
+def _shares_earlier_edge(face_edges, f, k, g):
+    """Whether face g also has one of face f's sides 0..k-1 (so the pair was emitted there)."""
+    for k2 in range(k):
+        e = face_edges[f, k2]
+        if e < 0:
+            continue
+        for j in range(3):
+            if face_edges[g, j] == e:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _face_pairs(face_edges, e_off, e_faces):
+    m = face_edges.shape[0]
+    # Pass 1: count, so that non-manifold fans (k faces -> k(k-1)/2 pairs) fit.
+    total = 0
+    for f in range(m):
+        for k in range(3):
+            e = face_edges[f, k]
+            if e < 0:
+                continue
+            for i in range(e_off[e], e_off[e + 1]):
+                g = e_faces[i]
+                if g > f and not _shares_earlier_edge(face_edges, f, k, g):
+                    total += 1
+    pairs = np.empty((total, 2), dtype=np.int64)
+    n = 0
+    for f in range(m):
+        start = n
+        for k in range(3):
+            e = face_edges[f, k]
+            if e < 0:
+                continue
+            for i in range(e_off[e], e_off[e + 1]):
+                g = e_faces[i]
+                if g > f and not _shares_earlier_edge(face_edges, f, k, g):
+                    pairs[n, 0] = f
+                    pairs[n, 1] = g
+                    n += 1
+        # Insertion sort of f's few partners, so pairs are sorted by (i, j).
+        for i in range(start + 1, n):
+            x = pairs[i, 1]
+            j = i - 1
+            while j >= start and pairs[j, 1] > x:
+                pairs[j + 1, 1] = pairs[j, 1]
+                j -= 1
+            pairs[j + 1, 1] = x
+    return pairs
