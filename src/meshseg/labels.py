@@ -1,0 +1,117 @@
+"""Label arrays: canonical numbering and edge-connected components.
+
+Every labelling meshseg returns is numbered ``0..k-1`` by **first
+appearance**: region 0 is the region of face 0, region 1 the region of the
+lowest-numbered face not in region 0, and so on. The numbering therefore
+depends only on the partition and the face order, never on how it was
+computed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["relabel_first_appearance", "split_connected", "region_pairs"]
+
+
+def relabel_first_appearance(labels):
+    """Renumber `labels` ``0..k-1`` in order of each region's lowest face.
+
+    Parameters
+    ----------
+    labels : (m,) int
+        Any integer ids (need not be contiguous or non-negative).
+
+    Returns
+    -------
+    (m,) int64
+        A new array; the input is not modified.
+
+    Examples
+    --------
+    >>> relabel_first_appearance(np.array([7, 7, 3, 9, 3])).tolist()
+    [0, 0, 1, 2, 1]
+    """
+    labels = np.asarray(labels)
+    if labels.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    uniq, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    rank = np.empty(uniq.size, dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(uniq.size)
+    return rank[inverse.reshape(-1)]
+
+
+def split_connected(labels, face_pairs):
+    """Split every label into its edge-connected components, renumbered.
+
+    Parameters
+    ----------
+    labels : (m,) int
+    face_pairs : (p, 2) int64
+        Adjacent face pairs (`meshseg.adjacency.Topology.face_pairs`).
+
+    Returns
+    -------
+    (m,) int64
+        Labels numbered by first appearance in which each region is one
+        edge-connected component of a region of `labels`.
+    """
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    pairs = np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2)
+    return relabel_first_appearance(_components_within(labels, pairs))
+
+
+def region_pairs(labels, face_pairs):
+    """Adjacent region pairs ``(a, b)``, ``a < b``, unique and sorted.
+
+    Parameters
+    ----------
+    labels : (m,) int64
+    face_pairs : (p, 2) int64
+
+    Returns
+    -------
+    (q, 2) int64
+    """
+    la = labels[face_pairs[:, 0]]
+    lb = labels[face_pairs[:, 1]]
+    keep = la != lb
+    pr = np.stack([np.minimum(la[keep], lb[keep]), np.maximum(la[keep], lb[keep])], axis=1)
+    if pr.shape[0] == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    return np.unique(pr, axis=0).astype(np.int64)
+
+
+@njit(cache=True)
+def _find(parent, x):
+    root = x
+    while parent[root] != root:
+        root = parent[root]
+    while parent[x] != root:
+        nxt = parent[x]
+        parent[x] = root
+        x = nxt
+    return root
+
+
+@njit(cache=True)
+def _components_within(labels, pairs):
+    m = labels.shape[0]
+    parent = np.arange(m)
+    for i in range(pairs.shape[0]):
+        a = pairs[i, 0]
+        b = pairs[i, 1]
+        if labels[a] != labels[b]:
+            continue
+        ra = _find(parent, a)
+        rb = _find(parent, b)
+        if ra != rb:
+            if ra < rb:
+                parent[rb] = ra
+            else:
+                parent[ra] = rb
+    out = np.empty(m, dtype=np.int64)
+    for f in range(m):
+        out[f] = _find(parent, f)
+    return out
