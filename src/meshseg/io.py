@@ -1,0 +1,727 @@
+"""Reading meshes and per-face label files.
+
+`read_mesh` turns a mesh file into the ``(vertices, faces)`` arrays the
+segmentation works on, with three guarantees that general-purpose loaders
+do not give:
+
+* **Every triangle is kept, in file order**, including degenerate and
+  duplicate ones, so that line *i* of a ``.seg`` label file still belongs
+  to face *i*.
+* **Polygons are split into triangle fans in place**: a polygon
+  ``(v0, v1, ..., vk)`` becomes ``(v0, v1, v2), (v0, v2, v3), ...,
+  (v0, vk-1, vk)``, emitted where the polygon stood. Faces with fewer than
+  three corners are skipped.
+* **Coincident vertices are welded** (`weld_vertices`), because an STL file
+  is a triangle soup and many exporters repeat vertices per face, and face
+  adjacency needs shared vertex indices.
+
+Formats, by suffix (case-insensitive):
+
+========  ==================================================================
+``.stl``  binary (parsed here, so that a short file is reported as
+          truncated) and ASCII (trimesh's ``load_stl_ascii``); several
+          ASCII solids are concatenated in file order.
+``.obj``  parsed here: ``v`` and ``f`` records (negative indices and ``\\``
+          line continuations included); ``o``, ``g``, ``usemtl`` and
+          texture/normal indices are ignored, so objects and groups share
+          one vertex list and come out as one part in file order.
+``.off``  parsed here: ``OFF``/``COFF``/``NOFF``/``CNOFF``/``STOFF``
+          headers, ``#`` comments, per-face colours ignored.
+``.ply``  ASCII and binary, through trimesh's PLY element parser; only the
+          polygon triangulation is done here.
+``.glb``  glTF 2.0 through ``trimesh.load``; each scene node is placed by
+``.gltf`` its world transform and the parts are concatenated in the order
+          of their node names (sorted as strings).
+========  ==================================================================
+
+The text readers are written here rather than taken from trimesh because
+trimesh reorders faces: ``triangulate_quads`` emits all triangles, then the
+first halves of all quads, then the second halves, then the n-gons, and its
+OBJ loader splits the file at ``usemtl`` and rebuilds the chunks in reverse
+order and duplicates vertices per normal/texture index.
+
+``.seg`` label files (`read_labels`, `write_labels`) hold one integer per
+line; line *i* is the label of face *i* (the Princeton Segmentation
+Benchmark format).
+"""
+
+from __future__ import annotations
+
+import io as _stdio
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "SUFFIXES",
+    "WELD_TOLERANCE",
+    "Mesh",
+    "ReadError",
+    "read_mesh",
+    "weld_vertices",
+    "read_labels",
+    "write_labels",
+]
+
+SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+
+#: Default weld tolerance, relative to the bounding-box diagonal. The cracks
+#: in exporters' STL files (shared corners rounded differently) are far
+#: below it (``featuretype.STL`` closes at 1e-12), while real distinct
+#: vertices can be much closer than a visible feature: the meshing teeth of
+#: ``gears.stl`` start to fuse at 3e-7. 1e-8 sits well inside that range.
+WELD_TOLERANCE = 1e-8
+
+
+class ReadError(ValueError):
+    """A mesh or label file could not be read.
+
+    The message is one line: the file, a colon, and the problem.
+    """
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A triangle mesh read from a file, welded and ready to segment.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64
+        Welded vertex positions; each is the position of the first stored
+        vertex of its cluster, in order of first occurrence.
+    faces : (m, 3) int64
+        Triangles in file order (polygons fanned in place).
+    path : str
+        The file, as given to `read_mesh`.
+    n_stored_vertices : int
+        Vertices as stored in the file (all parts), before welding.
+    n_source_faces : int
+        Faces (polygons) as stored in the file, before triangulation; for
+        triangle-only formats this equals the triangle count.
+    n_welded : int
+        Stored vertices removed because they coincide with an earlier one.
+    n_unreferenced : int
+        Vertices (after welding) dropped because no face uses them.
+    n_parts : int
+        Scene geometries concatenated (1 for a single mesh).
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    path: str
+    n_stored_vertices: int
+    n_source_faces: int
+    n_welded: int
+    n_unreferenced: int
+    n_parts: int
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+
+# ----------------------------------------------------------------------------
+# welding
+
+
+def weld_vertices(vertices, faces, *, tolerance=None):
+    """Merge coincident vertices and drop the ones no face uses.
+
+    Two vertices merge when every coordinate differs by less than
+    `tolerance`; merging is transitive (single linkage). Vertices that
+    differ by ``2 * tolerance`` or more in some coordinate are never merged
+    directly, only through a chain of closer vertices.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+        Indices into `vertices`; not modified.
+    tolerance : float, optional
+        Absolute merge distance (per coordinate). Default
+        ``WELD_TOLERANCE * diagonal`` of the bounding box of `vertices`.
+        ``0`` merges exactly equal positions only.
+
+    Returns
+    -------
+    vertices : (k, 3) float64
+        One vertex per cluster that a face uses, at the position of the
+        cluster's first vertex, ordered by that first vertex's index.
+    faces : (m, 3) int64
+        The same faces, in the same order, renumbered. Faces are never
+        removed, even when welding collapses them.
+
+    Raises
+    ------
+    ValueError
+        If `tolerance` is negative or not finite, or too small for the
+        coordinate range to be gridded in 64-bit integers.
+
+    Notes
+    -----
+    Positions are snapped to a grid of cell ``2 * tolerance`` at the 8
+    combinations of a zero or half-cell offset per axis; vertices sharing a
+    cell in any of the 8 grids are joined with a union-find that keeps the
+    smallest index as the root. Two points closer than `tolerance` per axis
+    share a cell in at least one grid, whichever side of a cell boundary
+    they fall on, so the result does not depend on where the grid lines
+    happen to be. The output is deterministic: it depends only on the input
+    order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0],
+    ...               [1, 0, 0], [1, 1, 0], [0, 1, 1e-12]], dtype=float)
+    >>> f = np.array([[0, 1, 2], [3, 4, 5]])
+    >>> wv, wf = weld_vertices(v, f)
+    >>> wv.shape, wf.tolist()
+    ((4, 3), [[0, 1, 2], [1, 3, 2]])
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    root = _weld_roots(v, tolerance)
+    return _compact(v, f, root)[:2]
+
+
+def _weld_roots(v, tolerance):
+    """For each vertex, the smallest index of its weld cluster."""
+    n = v.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo = v.min(axis=0)
+    if tolerance is None:
+        tol = WELD_TOLERANCE * float(np.linalg.norm(v.max(axis=0) - lo))
+    else:
+        tol = float(tolerance)
+        if not np.isfinite(tol) or tol < 0:
+            raise ValueError(f"`tolerance` must be a finite number >= 0, got {tolerance!r}")
+    if tol == 0.0:
+        _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
+        return first[inverse.reshape(-1)].astype(np.int64)
+    scaled = (v - lo) / (2.0 * tol)
+    if float(scaled.max()) > 2.0**52:
+        raise ValueError(
+            f"`tolerance` {tol!r} is too small for coordinates spanning "
+            f"{float(np.ptp(v, axis=0).max())!r}"
+        )
+    cells = np.empty((8, n), dtype=np.int64)
+    for g in range(8):
+        offset = 0.5 * np.array([(g >> 0) & 1, (g >> 1) & 1, (g >> 2) & 1], dtype=np.float64)
+        key = np.floor(scaled + offset).astype(np.int64)
+        _, inverse = np.unique(key, axis=0, return_inverse=True)
+        cells[g] = inverse.reshape(-1)
+    return _union_cells(cells)
+
+
+@njit(cache=True)
+def _union_cells(cells):
+    """Union-find over points sharing a cell id in any row of `cells`.
+
+    Roots are always the smallest index of a set, so each point ends up
+    pointing at the first occurrence of its cluster.
+    """
+    n_grids, n = cells.shape
+    parent = np.arange(n)
+    for g in range(n_grids):
+        first = -np.ones(n, dtype=np.int64)
+        for i in range(n):
+            c = cells[g, i]
+            j = first[c]
+            if j < 0:
+                first[c] = i
+                continue
+            # find roots with path halving
+            a = i
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            b = j
+            while parent[b] != b:
+                parent[b] = parent[parent[b]]
+                b = parent[b]
+            if a < b:
+                parent[b] = a
+            elif b < a:
+                parent[a] = b
+    for i in range(n):
+        # parents always point to smaller indices, so one pass resolves all
+        parent[i] = parent[parent[i]]
+    return parent
+
+
+def _compact(v, f, root):
+    """Apply cluster roots: renumber faces, drop unreferenced clusters."""
+    n = v.shape[0]
+    is_root = root == np.arange(n)
+    used = np.zeros(n, dtype=bool)
+    used[root[f.reshape(-1)]] = True
+    keep = np.flatnonzero(used)
+    new_index = np.full(n, -1, dtype=np.int64)
+    new_index[keep] = np.arange(keep.size)
+    faces = new_index[root[f]]
+    n_welded = int(n - is_root.sum())
+    n_unreferenced = int(is_root.sum() - keep.size)
+    return v[keep].copy(), faces, n_welded, n_unreferenced
+
+
+# ----------------------------------------------------------------------------
+# reading meshes
+
+
+def read_mesh(path, *, tolerance=None):
+    """Read a triangle mesh file, triangulated and welded.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.obj``, ``.ply``, ``.stl``, ``.off``, ``.glb`` or ``.gltf``
+        file. It is only read, never modified.
+    tolerance : float, optional
+        Weld tolerance passed to `weld_vertices` (default relative to the
+        bounding-box diagonal, `WELD_TOLERANCE`).
+
+    Returns
+    -------
+    Mesh
+
+    Raises
+    ------
+    ReadError
+        If the file is missing, unreadable, empty, truncated, malformed, of
+        an unsupported suffix, or holds no triangles.
+
+    Notes
+    -----
+    See the module notes for the triangulation order and how each format
+    is read. Faces keep the file order; vertices are those of
+    `weld_vertices`, so vertices that no face uses are dropped.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "quad.off").write_text("OFF\\n4 1 0\\n0 0 0\\n1 0 0\\n1 1 0\\n0 1 0\\n4 0 1 2 3\\n")
+    >>> m = read_mesh(d / "quad.off")
+    >>> m.faces.tolist(), m.n_source_faces
+    ([[0, 1, 2], [0, 2, 3]], 1)
+    """
+    name = os.fspath(path)
+    if not isinstance(name, str):
+        name = os.fsdecode(name)
+    suffix = os.path.splitext(name)[1].lower()
+    if suffix not in SUFFIXES:
+        shown = f"'{suffix}'" if suffix else "(no suffix)"
+        raise ReadError(
+            f"{name}: unsupported format {shown} (supported: {', '.join(SUFFIXES)})"
+        )
+    data = _read_bytes(name)
+    if not data.strip():
+        raise ReadError(f"{name}: file is empty")
+    try:
+        parsed = _READERS[suffix](name, data)
+    except ReadError:
+        raise
+    except Exception as exc:  # any parser failure becomes one line naming the file
+        raise ReadError(f"{name}: cannot parse {suffix[1:].upper()} file ({_one_line(exc)})") from exc
+    vertices, faces, n_source_faces, n_parts = parsed
+    if faces.shape[0] == 0:
+        raise ReadError(f"{name}: no triangles found (the file has no faces with 3+ corners)")
+    n_stored = int(vertices.shape[0])
+    if faces.min() < 0 or faces.max() >= n_stored:
+        bad = int(faces.min()) if faces.min() < 0 else int(faces.max())
+        raise ReadError(f"{name}: face index {bad} is out of range for {n_stored} vertices")
+    if not np.isfinite(vertices).all():
+        raise ReadError(f"{name}: vertex coordinates include NaN or infinity")
+    try:
+        root = _weld_roots(vertices, tolerance)
+    except ValueError as exc:
+        raise ReadError(f"{name}: {exc}") from exc
+    v, f, n_welded, n_unreferenced = _compact(vertices, faces, root)
+    return Mesh(
+        vertices=v,
+        faces=f,
+        path=name,
+        n_stored_vertices=n_stored,
+        n_source_faces=int(n_source_faces),
+        n_welded=n_welded,
+        n_unreferenced=n_unreferenced,
+        n_parts=int(n_parts),
+    )
+
+
+def _read_bytes(name):
+    if not os.path.exists(name):
+        raise ReadError(f"{name}: file not found")
+    if os.path.isdir(name):
+        raise ReadError(f"{name}: is a directory, not a file")
+    try:
+        with open(name, "rb") as fh:
+            return fh.read()
+    except OSError as exc:
+        raise ReadError(f"{name}: cannot read file ({exc.strerror or exc})") from exc
+
+
+def _one_line(exc):
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _fan(flat, counts):
+    """Triangle fans of polygons given as concatenated corners and sizes.
+
+    Polygon ``(v0, ..., vk)`` gives ``(v0, vi, vi+1)`` for ``i = 1..k-1``,
+    in place. Polygons with fewer than 3 corners give nothing.
+    """
+    flat = np.asarray(flat, dtype=np.int64)
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1])) if counts.size else counts
+    n_tri = np.maximum(counts - 2, 0)
+    poly = np.repeat(np.arange(counts.size), n_tri)
+    # position of each triangle within its fan
+    k = np.arange(poly.size) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    s = starts[poly]
+    return np.stack((flat[s], flat[s + k + 1], flat[s + k + 2]), axis=1)
+
+
+def _text(name, data):
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        # some exporters write Latin-1 names in comments; numbers are ASCII
+        text = data.decode("latin-1")
+        if "\x00" in text:
+            raise ReadError(f"{name}: not a text file (binary data found)") from None
+        return text
+
+
+def _read_obj(name, data):
+    text = _text(name, data)
+    verts = []
+    flat = []
+    counts = []
+    pending = ""
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = pending + raw
+        if line.endswith("\\"):
+            pending = line[:-1] + " "
+            continue
+        pending = ""
+        tokens = line.split()
+        if not tokens:
+            continue
+        key = tokens[0]
+        if key == "v":
+            try:
+                verts.append((float(tokens[1]), float(tokens[2]), float(tokens[3])))
+            except (IndexError, ValueError):
+                raise ReadError(
+                    f"{name}: line {lineno}: vertex needs 3 numbers, got {line.strip()!r}"
+                ) from None
+        elif key == "f":
+            n_v = len(verts)
+            try:
+                idx = [int(tok.split("/", 1)[0]) for tok in tokens[1:]]
+            except ValueError:
+                raise ReadError(
+                    f"{name}: line {lineno}: bad face index in {line.strip()!r}"
+                ) from None
+            if 0 in idx:
+                raise ReadError(f"{name}: line {lineno}: face index 0 (OBJ indices start at 1)")
+            # OBJ is 1-based; negative indices count back from the last vertex so far
+            flat.extend(i - 1 if i > 0 else n_v + i for i in idx)
+            counts.append(len(idx))
+    vertices = np.array(verts, dtype=np.float64).reshape(-1, 3)
+    faces = _fan(flat, counts)
+    return vertices, faces, len(counts), 1
+
+
+_OFF_HEADER = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
+
+
+def _read_off(name, data):
+    text = _text(name, data)
+    lines = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        tokens = raw.split("#", 1)[0].split()
+        if tokens:
+            lines.append((lineno, tokens))
+    if not lines:
+        raise ReadError(f"{name}: file is empty")
+    head = lines[0][1]
+    match = _OFF_HEADER.match(head[0])
+    if not match:
+        raise ReadError(f"{name}: not an OFF file (first word is {head[0][:20]!r}, expected 'OFF')")
+    if match.group(4) or match.group(5):
+        raise ReadError(f"{name}: unsupported OFF variant {head[0]!r} (only 3D OFF is read)")
+    rest = lines[1:]
+    counts_tokens = head[1:]
+    if not counts_tokens:
+        if not rest:
+            raise ReadError(f"{name}: file is truncated (no vertex/face count line)")
+        counts_tokens = rest[0][1]
+        rest = rest[1:]
+    try:
+        n_v, n_f = int(counts_tokens[0]), int(counts_tokens[1])
+    except (IndexError, ValueError):
+        raise ReadError(f"{name}: bad vertex/face count line {' '.join(counts_tokens)!r}") from None
+    if n_v < 0 or n_f < 0:
+        raise ReadError(f"{name}: negative vertex/face count {n_v} {n_f}")
+    if len(rest) < n_v:
+        raise ReadError(f"{name}: file is truncated (expected {n_v} vertices, found {len(rest)})")
+    try:
+        vertices = np.array([t[:3] for _, t in rest[:n_v]], dtype=np.float64).reshape(-1, 3)
+    except ValueError:
+        for lineno, t in rest[:n_v]:
+            try:
+                np.array(t[:3], dtype=np.float64).reshape(3)
+            except ValueError:
+                raise ReadError(f"{name}: line {lineno}: vertex needs 3 numbers, got {' '.join(t)!r}") from None
+        raise
+    face_lines = rest[n_v : n_v + n_f]
+    if len(face_lines) < n_f:
+        raise ReadError(f"{name}: file is truncated (expected {n_f} faces, found {len(face_lines)})")
+    flat = []
+    counts = []
+    for lineno, t in face_lines:
+        try:
+            k = int(t[0])
+            idx = [int(x) for x in t[1 : k + 1]]
+        except ValueError:
+            raise ReadError(f"{name}: line {lineno}: bad face record {' '.join(t)!r}") from None
+        if len(idx) != k:
+            raise ReadError(f"{name}: line {lineno}: face lists {len(idx)} of its {k} corners")
+        flat.extend(idx)
+        counts.append(k)
+    return vertices, _fan(flat, counts), n_f, 1
+
+
+_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def _read_stl(name, data):
+    size = len(data)
+    n_binary = int.from_bytes(data[80:84], "little") if size >= 84 else -1
+    if size >= 84 and 84 + 50 * n_binary == size:
+        return _stl_binary(data, n_binary)
+    head = data[:512].lstrip().lower()
+    if head.startswith(b"solid") and (b"facet" in data[:4096].lower() or b"endsolid" in data.lower()):
+        return _stl_ascii(name, data)
+    if size < 84:
+        raise ReadError(f"{name}: file is truncated (a binary STL needs at least 84 bytes, found {size})")
+    found = (size - 84) // 50
+    if found < n_binary:
+        raise ReadError(
+            f"{name}: file is truncated (expected {n_binary} triangles, found {found})"
+        )
+    # longer than its header says: some exporters pad; read what the header declares
+    return _stl_binary(data, n_binary)
+
+
+def _stl_binary(data, n):
+    rec = np.frombuffer(data, dtype=_STL_RECORD, count=n, offset=84)
+    vertices = rec["vertices"].reshape(-1, 3).astype(np.float64)
+    return vertices, np.arange(3 * n, dtype=np.int64).reshape(n, 3), n, 1
+
+
+def _stl_ascii(name, data):
+    from trimesh.exchange.stl import load_stl_ascii
+
+    loaded = load_stl_ascii(_stdio.BytesIO(data))
+    # one solid gives mesh kwargs; several give {"geometry": {name: kwargs}}
+    # in the order of the file
+    parts = list(loaded["geometry"].values()) if "geometry" in loaded else [loaded]
+    verts, faces, offset = [], [], 0
+    for part in parts:
+        v = np.asarray(part["vertices"], dtype=np.float64).reshape(-1, 3)
+        verts.append(v)
+        faces.append(np.asarray(part["faces"], dtype=np.int64).reshape(-1, 3) + offset)
+        offset += v.shape[0]
+    if not parts:
+        raise ReadError(f"{name}: no triangles found in ASCII STL")
+    faces = np.concatenate(faces)
+    return np.concatenate(verts), faces, faces.shape[0], len(parts)
+
+
+def _read_ply(name, data):
+    from trimesh.exchange import ply
+
+    stream = _stdio.BytesIO(data)
+    elements, is_ascii, _ = ply._parse_header(stream)
+    (ply._ply_ascii if is_ascii else ply._ply_binary)(elements, stream)
+    if "vertex" not in elements:
+        raise ReadError(f"{name}: PLY file has no vertex element")
+    vd = elements["vertex"]["data"]
+    vertices = np.column_stack([np.asarray(vd[c], dtype=np.float64).reshape(-1) for c in "xyz"])
+    if "face" not in elements:
+        return vertices, np.zeros((0, 3), dtype=np.int64), 0, 1
+    fd = elements["face"]["data"]
+    names = list(fd.dtype.names) if isinstance(fd, np.ndarray) else list(fd)
+    key = next((k for k in ("vertex_indices", "vertex_index") if k in names), names[0])
+    col = fd[key]
+    if isinstance(col, np.ndarray) and col.dtype.names:  # binary, constant length
+        col = col["f1"]
+    if isinstance(col, np.ndarray) and col.dtype != object and col.ndim == 2:
+        counts = np.full(col.shape[0], col.shape[1], dtype=np.int64)
+        flat = col.reshape(-1)
+    else:
+        rows = [np.asarray(r, dtype=np.int64).reshape(-1) for r in col]
+        counts = np.array([r.size for r in rows], dtype=np.int64)
+        flat = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+    return vertices, _fan(flat, counts), counts.size, 1
+
+
+def _read_gltf(name, data):
+    import trimesh
+
+    suffix = os.path.splitext(name)[1].lower()
+    if suffix == ".glb":
+        scene = trimesh.load(
+            _stdio.BytesIO(data), file_type="glb", process=False, force="scene"
+        )
+    else:
+        # a .gltf may reference buffers next to it: load by path for the resolver
+        scene = trimesh.load(name, file_type="gltf", process=False, force="scene")
+    graph = scene.graph
+    verts, faces, offset, n_parts = [], [], 0, 0
+    for node in sorted(graph.nodes_geometry):
+        transform, geom_name = graph[node]
+        geom = scene.geometry[geom_name]
+        if not hasattr(geom, "faces"):
+            continue  # point clouds and paths carry no triangles
+        v = np.asarray(geom.vertices, dtype=np.float64).reshape(-1, 3)
+        v = v @ transform[:3, :3].T + transform[:3, 3]
+        verts.append(v)
+        faces.append(np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3) + offset)
+        offset += v.shape[0]
+        n_parts += 1
+    if not n_parts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), 0, 0
+    faces = np.concatenate(faces)
+    return np.concatenate(verts), faces, faces.shape[0], n_parts
+
+
+_READERS = {
+    ".obj": _read_obj,
+    ".off": _read_off,
+    ".stl": _read_stl,
+    ".ply": _read_ply,
+    ".glb": _read_gltf,
+    ".gltf": _read_gltf,
+}
+
+
+# ----------------------------------------------------------------------------
+# label files
+
+
+def read_labels(path, n_faces=None):
+    """Read a ``.seg`` file: one integer label per line, line *i* = face *i*.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    n_faces : int, optional
+        If given, the file must hold exactly this many labels.
+
+    Returns
+    -------
+    labels : (m,) int64
+
+    Raises
+    ------
+    ReadError
+        If the file is missing or unreadable, a line is not an integer
+        (the message gives the line number), or the count differs from
+        `n_faces`.
+
+    Notes
+    -----
+    Blank lines at the end of the file are ignored; a blank line before
+    the last label is an error, since it would shift every later face.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "part.seg"
+    >>> write_labels(p, [0, 0, 1])
+    >>> read_labels(p, n_faces=3).tolist()
+    [0, 0, 1]
+    """
+    name = os.fspath(path)
+    if not isinstance(name, str):
+        name = os.fsdecode(name)
+    text = _text(name, _read_bytes(name))
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    labels = np.empty(len(lines), dtype=np.int64)
+    for i, line in enumerate(lines):
+        try:
+            labels[i] = int(line.strip())
+        except (ValueError, OverflowError):
+            raise ReadError(
+                f"{name}: line {i + 1}: expected an integer label, got {line.strip()[:40]!r}"
+            ) from None
+    if n_faces is not None and labels.size != int(n_faces):
+        raise ReadError(
+            f"{name}: has {labels.size} labels but the mesh has {int(n_faces)} faces"
+        )
+    return labels
+
+
+def write_labels(path, labels):
+    """Write labels as a ``.seg`` file, one integer per line, atomically.
+
+    The labels go to a temporary file in the same directory, which then
+    replaces `path` in one step (``os.replace``): readers see the old file
+    or the new one, never a partial one.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    labels : (m,) int
+
+    Raises
+    ------
+    TypeError
+        If `labels` is not integer-valued.
+    ValueError
+        If `labels` is not one-dimensional.
+    OSError
+        If the directory is not writable.
+    """
+    lab = np.asarray(labels)
+    if lab.dtype == np.bool_ or not np.issubdtype(lab.dtype, np.integer):
+        raise TypeError(f"`labels` must be integers, got dtype {lab.dtype}")
+    if lab.ndim != 1:
+        raise ValueError(f"`labels` must be (m,), got shape {lab.shape}")
+    name = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(name))
+    text = "".join(f"{int(x)}\n" for x in lab.tolist())
+    fd, tmp = tempfile.mkstemp(prefix=".", suffix=".seg.tmp", dir=directory)
+    try:
+        # mkstemp makes the file private (0600); give it the usual umask mode
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        with os.fdopen(fd, "w", encoding="ascii", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, name)
+    except BaseException:
+        # clean up the temporary file on any failure, then re-raise as is
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
