@@ -462,3 +462,15 @@ def test_psb_human_segmentations_agree():
     out = M.evaluate(v, f, seg0, others[1:])
     assert out["rand_index_error"] < 0.2 and out["gce"] < 0.2 and out["lce"] < 0.2
     assert out["hamming"] < 0.2 and out["cut_discrepancy"] < 0.5
+
+
+def test_cut_vertices_without_a_path_are_left_out():
+    # Two squares that share nothing. segEval would add FLT_MAX for a cut
+    # vertex with no path to the other cut; such vertices are skipped.
+    v1, f1 = square()
+    v = np.vstack([v1, v1 + [5.0, 0.0, 0.0]])
+    f = np.vstack([f1, f1 + 4])
+    a = [0, 1, 2, 2]  # cut {0, 2} in the first square
+    b = [0, 1, 2, 3]  # cuts {0, 2} and {4, 6}; 4 and 6 cannot reach a's cut
+    assert M.cut_discrepancy(v, f, a, b) == 0.0
+    assert math.isnan(M.cut_discrepancy(v, f, a, [0, 0, 2, 3]))  # no finite distance at all

@@ -221,6 +221,10 @@ def cut_discrepancy(vertices, faces, labels_a, labels_b):
     sums and counts (NaN if nothing is left). A mesh of zero area has no
     radius: NaN.
 
+    The Dijkstra kernel is jitted: the first call in a fresh environment
+    compiles it (about 1-2 s, then cached on disk); afterwards a 30k-face
+    mesh takes a few milliseconds per search.
+
     Examples
     --------
     >>> v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
