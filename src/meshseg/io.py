@@ -27,8 +27,9 @@ Formats, by suffix (case-insensitive):
           one vertex list and come out as one part in file order.
 ``.off``  parsed here: ``OFF``/``COFF``/``NOFF``/``CNOFF``/``STOFF``
           headers, ``#`` comments, per-face colours ignored.
-``.ply``  ASCII and binary, through trimesh's PLY element parser; only the
-          polygon triangulation is done here.
+``.ply``  header and ASCII body through trimesh's PLY parser; binary bodies
+          are read here, because trimesh assumes every face list has the
+          length of the first one (so mixed triangles/quads break).
 ``.glb``  glTF 2.0 through ``trimesh.load``; each scene node is placed by
 ``.gltf`` its world transform and the parts are concatenated in the order
           of their node names (sorted as strings).
@@ -556,7 +557,12 @@ def _read_ply(name, data):
 
     stream = _stdio.BytesIO(data)
     elements, is_ascii, _ = ply._parse_header(stream)
-    (ply._ply_ascii if is_ascii else ply._ply_binary)(elements, stream)
+    if is_ascii:
+        ply._ply_ascii(elements, stream)
+    else:
+        # trimesh reads binary list properties as if every list had the
+        # length of the first one; read those elements row by row instead
+        elements = _ply_binary_elements(name, data, elements)
     if "vertex" not in elements:
         raise ReadError(f"{name}: PLY file has no vertex element")
     vd = elements["vertex"]["data"]
@@ -577,6 +583,87 @@ def _read_ply(name, data):
         counts = np.array([r.size for r in rows], dtype=np.int64)
         flat = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
     return vertices, _fan(flat, counts), counts.size, 1
+
+
+def _ply_binary_elements(name, data, elements):
+    """Read the binary body of a PLY described by trimesh's parsed header."""
+    pos = data.index(b"\n", data.index(b"end_header")) + 1
+    out = {}
+    for key, element in elements.items():
+        n = int(element["length"])
+        props = list(element["properties"].items())
+        if not any("$LIST" in dt for _, dt in props):
+            dtype = np.dtype([(k, dt) for k, dt in props])
+            if pos + n * dtype.itemsize > len(data):
+                found = (len(data) - pos) // max(dtype.itemsize, 1)
+                raise ReadError(
+                    f"{name}: file is truncated (expected {n} {key} records, found {found})"
+                )
+            arr = np.frombuffer(data, dtype=dtype, count=n, offset=pos)
+            pos += n * dtype.itemsize
+            out[key] = {"data": {k: arr[k] for k, _ in props}}
+            continue
+        layout = []
+        for k, dt in props:
+            if "$LIST" in dt:
+                count_dt, item_dt = dt.split("($LIST,)")
+                layout.append((k, np.dtype(count_dt.strip(" ,")), np.dtype(item_dt)))
+            else:
+                layout.append((k, None, np.dtype(dt)))
+        fixed = _ply_constant_lists(data, pos, n, layout)
+        if fixed is not None:
+            arr, size = fixed
+            pos += size
+            out[key] = {"data": {k: arr[k] for k, _ in props}}
+            continue
+        columns = {k: [] for k, _ in props}
+        for row in range(n):
+            for k, count_dt, item_dt in layout:
+                count = 1
+                if count_dt is not None:
+                    if pos + count_dt.itemsize > len(data):
+                        raise ReadError(
+                            f"{name}: file is truncated (expected {n} {key} records, found {row})"
+                        )
+                    count = int(np.frombuffer(data, dtype=count_dt, count=1, offset=pos)[0])
+                    pos += count_dt.itemsize
+                if pos + count * item_dt.itemsize > len(data):
+                    raise ReadError(
+                        f"{name}: file is truncated (expected {n} {key} records, found {row})"
+                    )
+                value = np.frombuffer(data, dtype=item_dt, count=count, offset=pos)
+                pos += count * item_dt.itemsize
+                columns[k].append(value if count_dt is not None else value[0])
+        out[key] = {"data": columns}
+    return out
+
+
+def _ply_constant_lists(data, pos, n, layout):
+    """Read all rows at once if every list has the length of the first row's.
+
+    Returns ``(records, n_bytes)`` or None when the lengths vary.
+    """
+    fields = []
+    offset = pos
+    for k, count_dt, item_dt in layout:
+        if count_dt is None:
+            fields.append((k, item_dt))
+            offset += item_dt.itemsize
+            continue
+        if offset + count_dt.itemsize > len(data):
+            return None
+        count = int(np.frombuffer(data, dtype=count_dt, count=1, offset=offset)[0])
+        fields.append((k + "\0count", count_dt))
+        fields.append((k, item_dt, (count,)))
+        offset += count_dt.itemsize + count * item_dt.itemsize
+    dtype = np.dtype(fields)
+    if n == 0 or pos + n * dtype.itemsize > len(data):
+        return None
+    arr = np.frombuffer(data, dtype=dtype, count=n, offset=pos)
+    for k, count_dt, item_dt in layout:
+        if count_dt is not None and not (arr[k + "\0count"] == arr[k].shape[1]).all():
+            return None
+    return arr, n * dtype.itemsize
 
 
 def _read_gltf(name, data):
