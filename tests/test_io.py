@@ -499,8 +499,10 @@ def test_empty_file(tmp_path, suffix):
 def test_garbage_bytes(tmp_path, suffix):
     path = tmp_path / f"garbage{suffix}"
     path.write_bytes(np.random.default_rng(0).integers(0, 256, 1000, dtype=np.uint8).tobytes())
-    with pytest.raises(ReadError, match=rf"^{path.name.replace('.', '[.]')}|garbage"):
+    with pytest.raises(ReadError) as info:
         read_mesh(path)
+    assert str(info.value).startswith(f"{path}: ")
+    assert "\n" not in str(info.value)
 
 
 def test_garbage_message_is_one_line_naming_file(tmp_path):
@@ -533,6 +535,22 @@ def test_truncated_binary_ply(tmp_path):
     path = tmp_path / "cut.ply"
     path.write_bytes(full.read_bytes()[:-30])
     with pytest.raises(ReadError, match=r"cut\.ply: file is truncated \(expected 14 face records"):
+        read_mesh(path)
+
+
+def test_ascii_stl_solids_in_order_and_truncated(tmp_path):
+    one = (
+        "solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+        "vertex 0 1 0\nendloop\nendfacet\nendsolid a\n"
+    )
+    two = one.replace(" a\n", " b\n").replace("vertex 0 0 0", "vertex 0 0 5")
+    path = tmp_path / "two.stl"
+    path.write_text(one + two)
+    mesh = read_mesh(path)
+    assert mesh.n_parts == 2
+    np.testing.assert_array_equal(mesh.vertices[mesh.faces][:, 0], [[0, 0, 0], [0, 0, 5]])
+    path.write_text((one + two)[:-40])
+    with pytest.raises(ReadError, match=r"two\.stl: file is truncated \(ASCII STL has 2 'solid' but 1"):
         read_mesh(path)
 
 

@@ -49,6 +49,7 @@ Benchmark format).
 from __future__ import annotations
 
 import io as _stdio
+import json
 import os
 import re
 import tempfile
@@ -536,6 +537,14 @@ def _stl_binary(data, n):
 def _stl_ascii(name, data):
     from trimesh.exchange.stl import load_stl_ascii
 
+    lower = data.lower()
+    n_open = len(re.findall(rb"^\s*solid\b", lower, flags=re.MULTILINE))
+    n_close = len(re.findall(rb"^\s*endsolid\b", lower, flags=re.MULTILINE))
+    if n_close < n_open:
+        raise ReadError(
+            f"{name}: file is truncated (ASCII STL has {n_open} 'solid' but {n_close} 'endsolid')"
+        )
+    n_corners = len(re.findall(rb"^\s*vertex\b", lower, flags=re.MULTILINE))
     loaded = load_stl_ascii(_stdio.BytesIO(data))
     # one solid gives mesh kwargs; several give {"geometry": {name: kwargs}}
     # in the order of the file
@@ -549,6 +558,11 @@ def _stl_ascii(name, data):
     if not parts:
         raise ReadError(f"{name}: no triangles found in ASCII STL")
     faces = np.concatenate(faces)
+    if n_corners != 3 * faces.shape[0]:
+        raise ReadError(
+            f"{name}: malformed ASCII STL ({n_corners} 'vertex' lines for "
+            f"{faces.shape[0]} triangles)"
+        )
     return np.concatenate(verts), faces, faces.shape[0], len(parts)
 
 
@@ -675,6 +689,10 @@ def _read_gltf(name, data):
             _stdio.BytesIO(data), file_type="glb", process=False, force="scene"
         )
     else:
+        try:
+            json.loads(data)
+        except ValueError:
+            raise ReadError(f"{name}: not a glTF file (it is not JSON text)") from None
         # a .gltf may reference buffers next to it: load by path for the resolver
         scene = trimesh.load(name, file_type="gltf", process=False, force="scene")
     graph = scene.graph
