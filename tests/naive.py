@@ -69,3 +69,65 @@ def triangle_merging(vertices, faces, tri_angle, lsc, unoriented):
             region[f] = a
         members[a].extend(members.pop(b))
     return canonical(region)
+
+
+def region_merging(labels, faces, normals, areas, flip, unoriented, region_angle=None):
+    """Stage 2 by the definition: rescore every adjacent pair after each merge.
+
+    Uses the conventions of `meshseg.region_merging` (sums in face order,
+    merged sum ``S[a] + s * S[b]`` kept under the smaller id ``a``, ties by
+    ``(min id, max id)``, no normal when ``|S| <= 1e-9 * area``).
+    Returns the merge list ``[(a, b, dot), ...]`` run to the end, or up to
+    `region_angle` when given.
+    """
+    labels = np.asarray(labels)
+    k = int(labels.max()) + 1
+    S = np.zeros((k, 3))
+    A = np.zeros(k)
+    for f in range(len(labels)):
+        w = areas[f] * (-1.0 if (unoriented and flip[f]) else 1.0)
+        S[labels[f]] += w * normals[f]
+        A[labels[f]] += areas[f]
+    pairs = adjacent_pairs(faces)
+    adj = set()
+    for i, j in pairs:
+        a, b = int(labels[i]), int(labels[j])
+        if a != b:
+            adj.add((min(a, b), max(a, b)))
+    alive = set(range(k))
+
+    def normal(r):
+        ln = math.sqrt(S[r, 0] * S[r, 0] + S[r, 1] * S[r, 1] + S[r, 2] * S[r, 2])
+        if ln > 1e-9 * A[r] and ln > 0.0:
+            return S[r] / ln
+        return None
+
+    out = []
+    cos_t = -2.0 if region_angle is None else math.cos(math.radians(region_angle))
+    while True:
+        best = None
+        for a, b in adj:
+            na, nb = normal(a), normal(b)
+            if na is None or nb is None:
+                continue
+            d = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2]
+            if unoriented:
+                d = abs(d)
+            key = (-d, a, b)
+            if best is None or key < best:
+                best = key
+        if best is None or -best[0] < cos_t:
+            return out
+        d, a, b = -best[0], best[1], best[2]
+        out.append((a, b, d))
+        s = -1.0 if (unoriented and S[a] @ S[b] < 0) else 1.0
+        S[a] = S[a] + s * S[b]
+        A[a] += A[b]
+        alive.discard(b)
+        new = set()
+        for x, y in adj:
+            x2 = a if x == b else x
+            y2 = a if y == b else y
+            if x2 != y2:
+                new.add((min(x2, y2), max(x2, y2)))
+        adj = new
