@@ -24,10 +24,13 @@ before the first merge whose angle exceeds ``t``. `RegionHierarchy` replays
 any prefix, so every coarser or finer stage-2 result comes without
 recomputing.
 
-Each region keeps its best neighbour; after a merge only the merged region
-and its neighbours are re-scored (a neighbour is rescanned in full only when
-its best partner was one of the two merged regions), and a heap of regions
-keyed by their best pair gives the global best pair.
+Every adjacent pair is tracked by exactly one of its regions, the one with
+more triangles (ties: the smaller id), and each region keeps its best
+tracked pair; a heap of regions keyed by that pair gives the global best.
+After a merge only the merged region's pairs are re-scored (a neighbour is
+rescanned only when its best pair involved the merged regions). A large
+region absorbing small ones thus costs one scan of its neighbour list per
+merge and one heap push, instead of a push for every neighbour.
 """
 
 from __future__ import annotations
@@ -214,10 +217,52 @@ def _better(d1, a1, b1, d2, a2, b2):
 
 
 @njit(cache=True)
+def _owns(size, r, y):
+    """Whether region r (not y) tracks the edge (r, y): the larger region does."""
+    if size[r] != size[y]:
+        return size[r] > size[y]
+    return r < y
+
+
+@njit(cache=True)
+def _pair_dot(N, r, y, unoriented):
+    d = N[r, 0] * N[y, 0] + N[r, 1] * N[y, 1] + N[r, 2] * N[y, 2]
+    if unoriented:
+        d = abs(d)
+    return d
+
+
+@njit(cache=True)
+def _rescan(r, pool, start, cnt, parent, mark, tick, valid, N, size, unoriented):
+    """Compact r's neighbour list (resolving merged ids) and return its best owned pair."""
+    bd = -np.inf
+    bn = -1
+    t0 = start[r]
+    c = 0
+    mark[r] = tick
+    for j in range(t0, t0 + cnt[r]):
+        z = _find(parent, pool[j])
+        if mark[z] == tick:
+            continue
+        mark[z] = tick
+        pool[t0 + c] = z
+        c += 1
+        if not valid[r] or not valid[z] or not _owns(size, r, z):
+            continue
+        dz = _pair_dot(N, r, z, unoriented)
+        if bn < 0 or _better(dz, min(r, z), max(r, z), bd, min(r, bn), max(r, bn)):
+            bd = dz
+            bn = z
+    cnt[r] = c
+    return bd, bn
+
+
+@njit(cache=True)
 def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
     m = labels.shape[0]
     S = np.zeros((k, 3))
     A = np.zeros(k)
+    size = np.zeros(k, dtype=np.int64)
     for f in range(m):
         r = labels[f]
         w = areas[f] * sign[f]
@@ -225,6 +270,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
         S[r, 1] += w * normals[f, 1]
         S[r, 2] += w * normals[f, 2]
         A[r] += areas[f]
+        size[r] += 1
     N = np.zeros((k, 3))
     valid = np.zeros(k, dtype=np.bool_)
     for r in range(k):
@@ -234,7 +280,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
             N[r, 0] = S[r, 0] / ln
             N[r, 1] = S[r, 1] / ln
             N[r, 2] = S[r, 2] / ln
-    # Neighbour lists in a pool: region r's list is nb[start[r]: start[r] + cnt[r]].
+    # Neighbour lists in a pool: region r's list is pool[start[r]: start[r] + cnt[r]].
     deg = np.zeros(k, dtype=np.int64)
     for i in range(rp.shape[0]):
         deg[rp[i, 0]] += 1
@@ -258,10 +304,11 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
     top = total
     parent = np.arange(k)
     mark = -np.ones(k, dtype=np.int64)
+    tick = 0
     best_d = np.full(k, -np.inf)
     best_nb = -np.ones(k, dtype=np.int64)
     stamp = np.zeros(k, dtype=np.int64)
-    # Heap storage (lazy deletion by stamp).
+    # Heap of regions keyed by their best owned pair (lazy deletion by stamp).
     hcap = max(16, 2 * k)
     hk = np.empty(hcap)
     hlo = np.empty(hcap, dtype=np.int64)
@@ -270,20 +317,8 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
     hs = np.empty(hcap, dtype=np.int64)
     hn = 0
     for r in range(k):
-        if not valid[r]:
-            continue
-        bd = -np.inf
-        bn = -1
-        for i in range(start[r], start[r] + cnt[r]):
-            x = pool[i]
-            if not valid[x]:
-                continue
-            d = N[r, 0] * N[x, 0] + N[r, 1] * N[x, 1] + N[r, 2] * N[x, 2]
-            if unoriented:
-                d = abs(d)
-            if bn < 0 or _better(d, min(r, x), max(r, x), bd, min(r, bn), max(r, bn)):
-                bd = d
-                bn = x
+        tick += 1
+        bd, bn = _rescan(r, pool, start, cnt, parent, mark, tick, valid, N, size, unoriented)
         best_d[r] = bd
         best_nb[r] = bn
         if bn >= 0:
@@ -299,7 +334,6 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
     merges = np.empty((max(k - 1, 0), 2), dtype=np.int64)
     mdots = np.empty(max(k - 1, 0))
     q = 0
-    tick = 0
     while hn > 0:
         r = hr[0]
         st = hs[0]
@@ -317,7 +351,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
         merges[q, 1] = b
         mdots[q] = d
         q += 1
-        # New sum and normal of a.
+        # New sum, normal and size of a.
         s = 1.0
         if unoriented:
             if S[a, 0] * S[b, 0] + S[a, 1] * S[b, 1] + S[a, 2] * S[b, 2] < 0.0:
@@ -326,18 +360,19 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
         S[a, 1] = S[a, 1] + s * S[b, 1]
         S[a, 2] = S[a, 2] + s * S[b, 2]
         A[a] += A[b]
+        size[a] += size[b]
         parent[b] = a
         stamp[b] += 1
-        ln = math.sqrt(S[a, 0] * S[a, 0] + S[a, 1] * S[a, 1] + S[a, 2] * S[a, 2])
         valid[b] = False
+        ln = math.sqrt(S[a, 0] * S[a, 0] + S[a, 1] * S[a, 1] + S[a, 2] * S[a, 2])
         if ln > tol * A[a] and ln > 0.0:
             N[a, 0] = S[a, 0] / ln
             N[a, 1] = S[a, 1] / ln
             N[a, 2] = S[a, 2] / ln
         else:
             valid[a] = False
-        # Union of the two neighbour lists, resolved and deduplicated, into
-        # the longer list's storage (or a fresh block).
+        # Union of the two neighbour lists, resolved and deduplicated, in the
+        # longer list's storage (or a fresh block).
         tick += 1
         mark[a] = tick
         mark[b] = tick
@@ -346,7 +381,6 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
         else:
             big, small = b, a
         need = cnt[a] + cnt[b]
-        # Compact `big` in place.
         n_new = 0
         s0 = start[big]
         for i in range(s0, s0 + cnt[big]):
@@ -377,48 +411,17 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
         cnt[a] = n_new
         cnt[b] = 0
         stamp[a] += 1
-        # Re-score a and its neighbours.
+        # Re-score: a's owned pairs, and the neighbours whose pairs with a
+        # (or whose best partner) changed.
         bd = -np.inf
         bn = -1
         for i in range(s0, s0 + n_new):
             y = pool[i]
-            if not valid[y]:
-                continue
-            if not valid[a]:
-                dy = -np.inf
-            else:
-                dy = N[a, 0] * N[y, 0] + N[a, 1] * N[y, 1] + N[a, 2] * N[y, 2]
-                if unoriented:
-                    dy = abs(dy)
-            if valid[a] and (bn < 0 or _better(dy, min(a, y), max(a, y), bd, min(a, bn), max(a, bn))):
-                bd = dy
-                bn = y
-            # Neighbour y: its edge to a changed.
             old = best_nb[y]
             if old >= 0 and _find(parent, old) == a:
-                # Its best was a or b: rescan y (resolving stale ids).
+                # y's best pair was with a or b: recompute it from scratch.
                 tick += 1
-                mark[y] = tick
-                ybd = -np.inf
-                ybn = -1
-                t0 = start[y]
-                c = 0
-                for j in range(t0, t0 + cnt[y]):
-                    z = _find(parent, pool[j])
-                    if mark[z] == tick:
-                        continue
-                    mark[z] = tick
-                    pool[t0 + c] = z
-                    c += 1
-                    if not valid[z]:
-                        continue
-                    dz = N[y, 0] * N[z, 0] + N[y, 1] * N[z, 1] + N[y, 2] * N[z, 2]
-                    if unoriented:
-                        dz = abs(dz)
-                    if ybn < 0 or _better(dz, min(y, z), max(y, z), ybd, min(y, ybn), max(y, ybn)):
-                        ybd = dz
-                        ybn = z
-                cnt[y] = c
+                ybd, ybn = _rescan(y, pool, start, cnt, parent, mark, tick, valid, N, size, unoriented)
                 best_d[y] = ybd
                 best_nb[y] = ybn
                 stamp[y] += 1
@@ -432,21 +435,31 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
                     hs[hn] = stamp[y]
                     hn += 1
                     _sift_up(hk, hlo, hhi, hr, hs, hn - 1)
-            elif valid[a] and (
-                old < 0 or _better(dy, min(a, y), max(a, y), best_d[y], min(y, old), max(y, old))
-            ):
-                best_d[y] = dy
-                best_nb[y] = a
-                stamp[y] += 1
-                if hn == hk.shape[0]:
-                    hk, hlo, hhi, hr, hs = _grow(hk, hlo, hhi, hr, hs)
-                hk[hn] = -dy
-                hlo[hn] = min(a, y)
-                hhi[hn] = max(a, y)
-                hr[hn] = y
-                hs[hn] = stamp[y]
-                hn += 1
-                _sift_up(hk, hlo, hhi, hr, hs, hn - 1)
+                if not _owns(size, a, y):
+                    continue
+            if not valid[a] or not valid[y]:
+                continue
+            dy = _pair_dot(N, a, y, unoriented)
+            if _owns(size, a, y):
+                if bn < 0 or _better(dy, min(a, y), max(a, y), bd, min(a, bn), max(a, bn)):
+                    bd = dy
+                    bn = y
+            elif old < 0 or _find(parent, old) != a:
+                if best_nb[y] < 0 or _better(
+                    dy, min(a, y), max(a, y), best_d[y], min(y, best_nb[y]), max(y, best_nb[y])
+                ):
+                    best_d[y] = dy
+                    best_nb[y] = a
+                    stamp[y] += 1
+                    if hn == hk.shape[0]:
+                        hk, hlo, hhi, hr, hs = _grow(hk, hlo, hhi, hr, hs)
+                    hk[hn] = -dy
+                    hlo[hn] = min(a, y)
+                    hhi[hn] = max(a, y)
+                    hr[hn] = y
+                    hs[hn] = stamp[y]
+                    hn += 1
+                    _sift_up(hk, hlo, hhi, hr, hs, hn - 1)
         best_d[a] = bd
         best_nb[a] = bn
         if bn >= 0:
