@@ -3,13 +3,34 @@
 An implementation of Kim, Yun & Lee, "Triangular Mesh Segmentation Based On
 Surface Normal" (ACCV 2002): iterative triangle merging with a local shape
 constraint, iterative region merging and boundary trimming.
+
+>>> import meshseg, trimesh
+>>> box = trimesh.creation.box()
+>>> meshseg.segment(box.vertices, box.faces).n_regions
+6
 """
 
 from importlib.metadata import PackageNotFoundError, version
+
+from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
+from .pipeline import STAGES, Segmentation, segment
+from .region_merging import RegionHierarchy
 
 try:
     __version__ = version("meshseg")
 except PackageNotFoundError:  # running from a source tree without installing
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+__all__ = [
+    "Mesh",
+    "ReadError",
+    "RegionHierarchy",
+    "STAGES",
+    "Segmentation",
+    "__version__",
+    "read_labels",
+    "read_mesh",
+    "segment",
+    "weld_vertices",
+    "write_labels",
+]

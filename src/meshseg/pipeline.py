@@ -1,0 +1,450 @@
+"""`segment`: the three stages of the paper, and the `Segmentation` result.
+
+After each stage, degenerate triangles (no normal, see
+`meshseg.geometry`) take the label of the adjacent region they share the
+most edges with (ties: the smaller label), spreading outwards through
+chains of degenerate triangles; a group of degenerate triangles with no
+other neighbour keeps its own regions. Every stage's labels are numbered
+``0..k-1`` by first appearance (`meshseg.labels`) and every region is
+edge-connected.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+from numba import njit
+
+from ._validate import check_angle, check_bool, check_mesh, check_positive_int
+from .adjacency import Topology, build_topology
+from .geometry import face_geometry
+from .labels import relabel_first_appearance
+from .region_merging import RegionHierarchy, region_merging_kernel
+from .triangle_merging import triangle_merging_kernel
+
+__all__ = ["segment", "Segmentation", "STAGES"]
+
+STAGES = ("triangle_merging", "region_merging", "boundary_trimming")
+
+
+@dataclass(frozen=True)
+class _Context:
+    """What a `Segmentation` needs to derive more results without recomputing."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    topology: Topology
+    normals: np.ndarray
+    areas: np.ndarray
+    degenerate: np.ndarray
+    unoriented: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """The result of `segment`.
+
+    Attributes
+    ----------
+    labels : (m,) int64
+        Final region of every triangle, ``0..n_regions-1`` numbered by first
+        appearance (region 0 holds triangle 0). Every region is
+        edge-connected.
+    n_regions : int
+    stage_labels : Mapping[str, (m,) int64]
+        Labels after each stage that ran: ``"triangle_merging"``,
+        ``"region_merging"``, ``"boundary_trimming"``.
+    stage_region_counts : Mapping[str, int]
+    stage_seconds : Mapping[str, float]
+        Wall time of each stage; stage 1 includes normals and adjacency.
+    region_areas : (k,) float64
+    region_face_counts : (k,) int64
+    region_normals : (k, 3) float64
+        Area-weighted mean unit normal (with `unoriented`, face normals are
+        flipped to agree with the region first). Zero for a region whose
+        normals cancel (a closed surface) or that has only degenerate faces.
+    region_max_deviation : (k,) float64
+        Largest angle in degrees between a triangle normal of the region and
+        the region normal (NaN where the region has no normal).
+    degenerate : (m,) bool
+        Triangles without a normal.
+    parameters : Mapping[str, object]
+        The arguments `segment` ran with.
+    hierarchy : RegionHierarchy or None
+        Stage 2's recorded merge sequence (None when stage 2 was skipped).
+    """
+
+    labels: np.ndarray
+    n_regions: int
+    stage_labels: Mapping[str, np.ndarray]
+    stage_region_counts: Mapping[str, int]
+    stage_seconds: Mapping[str, float]
+    region_areas: np.ndarray
+    region_face_counts: np.ndarray
+    region_normals: np.ndarray
+    region_max_deviation: np.ndarray
+    degenerate: np.ndarray
+    parameters: Mapping[str, object]
+    hierarchy: RegionHierarchy | None
+    _context: _Context = field(repr=False)
+
+    def __repr__(self) -> str:
+        counts = ", ".join(f"{k}={v}" for k, v in self.stage_region_counts.items())
+        return f"Segmentation(n_faces={self.labels.shape[0]}, n_regions={self.n_regions}, {counts})"
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.labels.shape[0])
+
+    @cached_property
+    def boundaries(self):
+        """The region boundary network of the final labels.
+
+        See `meshseg.boundary_trimming.BoundaryNetwork`: the chains of mesh
+        vertices between each pair of adjacent regions, their
+        segment-vertices, the junction vertices and the region adjacency
+        graph with shared boundary lengths. Computed on first access.
+        """
+        from .boundary_trimming import boundary_network
+
+        ctx = self._context
+        trim = self.parameters["trim_angle"]
+        return boundary_network(
+            ctx.vertices,
+            ctx.faces,
+            self.labels,
+            trim_angle=15.0 if trim is None else trim,
+            topology=ctx.topology,
+        )
+
+    def region_faces(self, region: int) -> np.ndarray:
+        """Indices of the triangles of `region`, ascending."""
+        return np.flatnonzero(self.labels == region)
+
+    def at_region_angle(self, region_angle) -> "Segmentation":
+        """The segmentation `segment` would give with another `region_angle`.
+
+        Stage 1 is reused and stage 2 is replayed from the recorded merge
+        sequence (a prefix of it, since the merging is greedy); stage 3 is
+        run again when it ran here. Any angle in (0, 180) is allowed.
+
+        Raises
+        ------
+        ValueError
+            If stage 2 did not run (``region_angle=None``).
+        """
+        if self.hierarchy is None:
+            raise ValueError("stage 2 did not run (region_angle=None): no merge sequence to replay")
+        region_angle = check_angle(region_angle, "region_angle")
+        params = dict(self.parameters)
+        params["region_angle"] = region_angle
+        stage_labels = {"triangle_merging": self.stage_labels["triangle_merging"]}
+        seconds = {"triangle_merging": self.stage_seconds["triangle_merging"]}
+        t0 = time.perf_counter()
+        stage_labels["region_merging"] = self.hierarchy.labels_at(region_angle)
+        seconds["region_merging"] = time.perf_counter() - t0
+        labels = stage_labels["region_merging"]
+        if params["trim_angle"] is not None:
+            t0 = time.perf_counter()
+            labels = _trim(self._context, labels, params["trim_angle"], params["trim_order"])
+            stage_labels["boundary_trimming"] = labels
+            seconds["boundary_trimming"] = time.perf_counter() - t0
+        return _build(self._context, labels, stage_labels, seconds, params, self.hierarchy)
+
+
+def segment(
+    vertices,
+    faces,
+    *,
+    tri_angle=20.0,
+    lsc=True,
+    region_angle=30.0,
+    trim_angle=15.0,
+    trim_order=3,
+    unoriented=False,
+):
+    """Segment a triangle mesh into regions of similar surface normal.
+
+    Runs the three stages of Kim, Yun & Lee (ACCV 2002): iterative triangle
+    merging (δTri, LSC), iterative region merging (δRgn) and boundary
+    trimming (δB, N).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+        Triangles as vertex indices. Use `meshseg.read_mesh` for files (it
+        welds duplicated vertices, which adjacency needs).
+    tri_angle : float
+        δTri, degrees in (0, 180): the largest normal angle within a stage-1
+        region (LSC on) or between merged neighbours (LSC off).
+    lsc : bool
+        Local shape constraint (paper Eq. 1). Off (Eq. 2) merges smoothly
+        curving surfaces, such as a cylinder's side, into one region.
+    region_angle : float or None
+        δRgn, degrees in (0, 180): stage 2 merges adjacent regions while
+        their mean normals are within it. None skips stage 2.
+    trim_angle : float or None
+        δB, degrees in (0, 180): the straightness tolerance of boundary
+        trimming (paper Eq. 3 and 4; the paper uses 10-20). None skips
+        stage 3.
+    trim_order : int
+        N >= 1: noisy boundary parts are looked for within the N-th mesh-edge
+        neighbourhood of a segment-vertex.
+    unoriented : bool
+        Treat normals as lines (``|dot|``), for inconsistently wound input.
+
+    Returns
+    -------
+    Segmentation
+
+    Raises
+    ------
+    TypeError
+        If an array has the wrong dtype or a parameter the wrong type.
+    ValueError
+        If an array is empty, has the wrong shape, NaN/inf coordinates or
+        out-of-range indices, or an angle is outside (0, 180).
+
+    Notes
+    -----
+    Stage 1 is exact: the same partition as the brute-force definition
+    (see `meshseg.triangle_merging`). Stage 2 is exactly greedy and records
+    its merge sequence, so `Segmentation.at_region_angle` gives other δRgn
+    values without recomputing stage 1.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> seg = segment(box.vertices, box.faces)
+    >>> seg.n_regions
+    6
+    >>> dict(seg.stage_region_counts)
+    {'triangle_merging': 6, 'region_merging': 6, 'boundary_trimming': 6}
+    """
+    vertices, faces = check_mesh(vertices, faces)
+    tri_angle = check_angle(tri_angle, "tri_angle")
+    lsc = check_bool(lsc, "lsc")
+    region_angle = check_angle(region_angle, "region_angle", allow_none=True)
+    trim_angle = check_angle(trim_angle, "trim_angle", allow_none=True)
+    trim_order = check_positive_int(trim_order, "trim_order")
+    unoriented = check_bool(unoriented, "unoriented")
+    params = {
+        "tri_angle": tri_angle,
+        "lsc": lsc,
+        "region_angle": region_angle,
+        "trim_angle": trim_angle,
+        "trim_order": trim_order,
+        "unoriented": unoriented,
+    }
+    stage_labels = {}
+    seconds = {}
+
+    t0 = time.perf_counter()
+    normals, areas, degenerate = face_geometry(vertices, faces)
+    topo = build_topology(faces, vertices.shape[0])
+    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented)
+    roots, flip = triangle_merging_kernel(normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
+    labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
+    stage_labels["triangle_merging"] = labels
+    seconds["triangle_merging"] = time.perf_counter() - t0
+
+    hierarchy = None
+    if region_angle is not None:
+        t0 = time.perf_counter()
+        hierarchy = region_merging_kernel(labels, topo.face_pairs, normals, areas, flip, unoriented)
+        labels = hierarchy.labels_at(region_angle)
+        stage_labels["region_merging"] = labels
+        seconds["region_merging"] = time.perf_counter() - t0
+
+    if trim_angle is not None:
+        t0 = time.perf_counter()
+        labels = _trim(ctx, labels, trim_angle, trim_order)
+        stage_labels["boundary_trimming"] = labels
+        seconds["boundary_trimming"] = time.perf_counter() - t0
+
+    return _build(ctx, labels, stage_labels, seconds, params, hierarchy)
+
+
+def _trim(ctx, labels, trim_angle, trim_order):
+    from .boundary_trimming import trim_boundaries
+
+    out = trim_boundaries(
+        ctx.vertices,
+        ctx.faces,
+        labels,
+        trim_angle=trim_angle,
+        trim_order=trim_order,
+        topology=ctx.topology,
+    )
+    return relabel_first_appearance(out)
+
+
+def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    stats = region_statistics(ctx.normals, ctx.areas, ctx.degenerate, labels, unoriented=ctx.unoriented)
+    return Segmentation(
+        labels=labels,
+        n_regions=int(stats[0].shape[0]),
+        stage_labels=MappingProxyType(dict(stage_labels)),
+        stage_region_counts=MappingProxyType(
+            {k: int(v.max()) + 1 for k, v in stage_labels.items()}
+        ),
+        stage_seconds=MappingProxyType(dict(seconds)),
+        region_areas=stats[0],
+        region_face_counts=stats[1],
+        region_normals=stats[2],
+        region_max_deviation=stats[3],
+        degenerate=ctx.degenerate.copy(),
+        parameters=MappingProxyType(dict(params)),
+        hierarchy=hierarchy,
+        _context=ctx,
+    )
+
+
+def region_statistics(normals, areas, degenerate, labels, *, unoriented=False):
+    """Per-region area, face count, mean unit normal and largest deviation.
+
+    Parameters
+    ----------
+    normals : (m, 3) float64
+    areas : (m,) float64
+    degenerate : (m,) bool
+    labels : (m,) int64, ``0..k-1``
+    unoriented : bool
+        Normals are lines: the region normal is the principal direction of
+        the area-weighted normal scatter (its sign chosen so most area
+        agrees), faces are flipped to agree with it, then averaged.
+
+    Returns
+    -------
+    areas : (k,) float64
+    face_counts : (k,) int64
+    normals : (k, 3) float64
+    max_deviation : (k,) float64 degrees, NaN where a region has no normal
+    """
+    k = int(labels.max()) + 1
+    w = np.where(degenerate, 0.0, areas)
+    r_area = np.bincount(labels, weights=areas, minlength=k)
+    r_count = np.bincount(labels, minlength=k).astype(np.int64)
+    if unoriented:
+        scatter = np.zeros((k, 3, 3))
+        for i in range(3):
+            for j in range(3):
+                scatter[:, i, j] = np.bincount(labels, weights=w * normals[:, i] * normals[:, j], minlength=k)
+        _, vecs = np.linalg.eigh(scatter)
+        axis = vecs[:, :, 2]
+        proj = np.einsum("ij,ij->i", normals, axis[labels])
+        agree = np.bincount(labels, weights=w * proj, minlength=k)
+        axis[agree < 0] *= -1.0
+        proj = np.einsum("ij,ij->i", normals, axis[labels])
+        face_sign = np.where(proj < 0, -1.0, 1.0)
+    else:
+        face_sign = np.ones(labels.shape[0])
+    sums = np.stack(
+        [np.bincount(labels, weights=w * face_sign * normals[:, i], minlength=k) for i in range(3)],
+        axis=1,
+    )
+    length = np.linalg.norm(sums, axis=1)
+    has = length > 1e-9 * np.maximum(r_area, 1e-300)
+    r_normal = np.zeros((k, 3))
+    r_normal[has] = sums[has] / length[has, None]
+    cosines = np.einsum("ij,ij->i", normals, r_normal[labels]) * face_sign
+    ang = np.degrees(np.arccos(np.clip(cosines, -1.0, 1.0)))
+    ang[degenerate] = -1.0
+    dev = np.full(k, -1.0)
+    np.maximum.at(dev, labels, ang)
+    dev[(dev < 0) | ~has] = np.nan
+    return r_area, r_count, r_normal, dev
+
+
+def _assign_degenerate(ctx, labels):
+    if not ctx.degenerate.any():
+        return labels
+    topo = ctx.topology
+    out = _spread_degenerate(
+        labels, ctx.degenerate, topo.face_edges, topo.edge_face_offsets, topo.edge_faces
+    )
+    return relabel_first_appearance(out)
+
+
+@njit(cache=True)
+def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
+    m = labels.shape[0]
+    out = labels.copy()
+    done = ~degenerate
+    pending = np.flatnonzero(degenerate)
+    new_lab = np.empty(pending.shape[0], dtype=np.int64)
+    cand = np.empty(3, dtype=np.int64)
+    votes = np.empty(3, dtype=np.int64)
+    while True:
+        changed = 0
+        # One round: decide every pending face from the previous round's state.
+        for i in range(pending.shape[0]):
+            f = pending[i]
+            new_lab[i] = -1
+            if done[f]:
+                continue
+            nc = 0
+            for k in range(3):
+                e = face_edges[f, k]
+                if e < 0:
+                    continue
+                dup = False
+                for k2 in range(k):
+                    if face_edges[f, k2] == e:
+                        dup = True
+                if dup:
+                    continue
+                # Labels present on this edge (each counted once per edge).
+                for j in range(e_off[e], e_off[e + 1]):
+                    g = e_faces[j]
+                    if g == f or not done[g]:
+                        continue
+                    lg = out[g]
+                    seen_on_edge = False
+                    for j2 in range(e_off[e], j):
+                        g2 = e_faces[j2]
+                        if g2 != f and done[g2] and out[g2] == lg:
+                            seen_on_edge = True
+                            break
+                    if seen_on_edge:
+                        continue
+                    found = False
+                    for c in range(nc):
+                        if cand[c] == lg:
+                            votes[c] += 1
+                            found = True
+                    if not found:
+                        if nc == cand.shape[0]:
+                            nc2 = np.empty(2 * nc, dtype=np.int64)
+                            nv2 = np.empty(2 * nc, dtype=np.int64)
+                            nc2[:nc] = cand[:nc]
+                            nv2[:nc] = votes[:nc]
+                            cand = nc2
+                            votes = nv2
+                        cand[nc] = lg
+                        votes[nc] = 1
+                        nc += 1
+            if nc == 0:
+                continue
+            best = 0
+            for c in range(1, nc):
+                if votes[c] > votes[best] or (votes[c] == votes[best] and cand[c] < cand[best]):
+                    best = c
+            new_lab[i] = cand[best]
+        for i in range(pending.shape[0]):
+            if new_lab[i] >= 0:
+                f = pending[i]
+                out[f] = new_lab[i]
+                done[f] = True
+                changed += 1
+        if changed == 0:
+            break
+    return out
