@@ -1,0 +1,95 @@
+"""Tests for meshseg.adjacency: `build_topology` against brute force (D1)."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import PROPERTY, edge_map, face_sides, small_meshes, tet
+from hypothesis import given
+
+import naive
+from meshseg.adjacency import build_topology
+
+
+def check_topology(vertices, faces):
+    n = vertices.shape[0]
+    topo = build_topology(faces, n)
+    # Face pairs: every pair sharing an edge once, i < j, sorted (O(m^2) reference).
+    ref = naive.adjacent_pairs(faces)
+    np.testing.assert_array_equal(topo.face_pairs, ref)
+    assert topo.face_pairs.dtype == np.int64 and topo.face_pairs.shape[1] == 2
+
+    # Edges: the unique undirected sides, (lo, hi) sorted.
+    emap = edge_map(faces)
+    ref_edges = np.array(sorted(emap), dtype=np.int64).reshape(-1, 2)
+    np.testing.assert_array_equal(topo.edges, ref_edges)
+    eid = {tuple(e): i for i, e in enumerate(ref_edges.tolist())}
+
+    # Faces of each edge, ascending, each face once.
+    assert topo.edge_face_offsets[0] == 0
+    assert topo.edge_face_offsets.shape == (len(ref_edges) + 1,)
+    for i, e in enumerate(ref_edges.tolist()):
+        got = topo.edge_faces[topo.edge_face_offsets[i] : topo.edge_face_offsets[i + 1]]
+        assert got.tolist() == sorted(set(emap[tuple(e)]))
+    np.testing.assert_array_equal(topo.edge_valence, [len(set(emap[tuple(e)])) for e in ref_edges.tolist()])
+
+    # Side k of face f is the edge of corners k, k+1, or -1 when they coincide.
+    for f, face in enumerate(faces.tolist()):
+        for k in range(3):
+            a, b = face[k], face[(k + 1) % 3]
+            want = -1 if a == b else eid[(min(a, b), max(a, b))]
+            assert topo.face_edges[f, k] == want
+
+    # Vertex stars: the faces with a corner at v, ascending, once each.
+    for v in range(n):
+        got = topo.vertex_faces[topo.vertex_face_offsets[v] : topo.vertex_face_offsets[v + 1]]
+        assert got.tolist() == [f for f, face in enumerate(faces.tolist()) if v in face]
+
+    # face_neighbors agrees with the pairs.
+    nb = {f: set() for f in range(len(faces))}
+    for a, b in ref.tolist():
+        nb[a].add(b)
+        nb[b].add(a)
+    for f in range(len(faces)):
+        assert topo.face_neighbors(f).tolist() == sorted(nb[f])
+    return topo
+
+
+@PROPERTY
+@given(small_meshes())
+def test_topology_equals_brute_force(mesh):
+    check_topology(*mesh)
+
+
+def test_tet_every_pair_adjacent():
+    v, f = tet()
+    topo = check_topology(v, f)
+    assert topo.face_pairs.tolist() == [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
+    assert topo.edges.shape == (6, 2)
+    assert (topo.edge_valence == 2).all()
+
+
+def test_non_manifold_edge_pairs_every_face_D1():
+    # Three faces on the edge (0, 1) and one face touching only at vertex 0.
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [-1, 0, 0], [-1, 1, 0]], float)
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4], [0, 5, 6]])
+    topo = check_topology(v, f)
+    assert topo.face_pairs.tolist() == [[0, 1], [0, 2], [1, 2]]
+    e01 = topo.edges.tolist().index([0, 1])
+    assert topo.edge_valence[e01] == 3
+
+
+def test_faces_sharing_two_edges_are_one_pair():
+    # A duplicated face (either winding) shares three edges: still one pair.
+    v, f = tet()
+    f = np.concatenate([f, f[:1, ::-1]])
+    topo = check_topology(v, f)
+    assert topo.face_pairs.tolist().count([0, 4]) == 1
+
+
+def test_repeated_index_face_has_one_edge():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    f = np.array([[0, 1, 2], [0, 0, 1], [1, 0, 1]])
+    topo = check_topology(v, f)
+    assert topo.face_edges[1].tolist().count(-1) == 1
+    assert sorted(face_sides(f[2])) == [(0, 1)]
+    assert topo.face_pairs.tolist() == [[0, 1], [0, 2], [1, 2]]
