@@ -1,0 +1,1308 @@
+"""Stage 3, boundary trimming (paper 3.3), and the region boundary network.
+
+Terms (ALGORITHM.md, stage 3). A mesh edge is a **boundary edge** when its
+faces carry more than one label or it has a single face (mesh border). A
+boundary vertex is a **junction** when three or more sides meet there
+(labels of its faces, plus the mesh border as side ``-1``), when it is not
+passed exactly once by the boundary (pinch: boundary degree not 2) or when
+it lies on a non-manifold boundary edge. The boundary edges form **chains**:
+maximal paths between junctions along which the same two sides face each
+other, or closed cycles without any junction. A chain is stored as a vertex
+path; it is closed when its first and last vertex are equal.
+
+Segment-vertex extraction (Eq. 3) runs once per chain rather than once per
+region loop. The two are the same: a fixed vertex is never removed, so
+removing a vertex updates the ABV of neighbours within its own chain only,
+and the greedy order inside a chain does not depend on the other chains.
+The loop minimum ("a loop keeps at least 3") is applied per chain: a closed
+chain keeps 3 vertices, an open chain keeps one interior vertex when
+another chain joins the same two junctions (the two could otherwise make a
+two-vertex loop) and none otherwise. Running per chain makes both sides of
+a chain agree on its segment-vertices, which the boundary network needs.
+
+Trimming repeats passes until a pass changes nothing (at most
+`MAX_PASSES`). Each pass recomputes the chains and then, in this order:
+
+1. **Islands (D8).** A region whose whole boundary is one junction-free
+   cycle shared with one other region, and whose vertices all lie within
+   ``trim_order`` mesh edges of one vertex of that cycle, joins the other
+   region. Regions are visited by increasing id.
+2. **Noisy parts (Eq. 4, D7a, D7b).** Every chain between two regions is
+   walked in both directions; each segment-vertex ``V`` is tested against
+   the following segment-vertices ``X2, X3, ...`` while the chain path stays
+   within ``trim_order`` mesh edges of ``V``. The predecessor ``P`` is the
+   previous segment-vertex of the chain; at a junction it is the last
+   segment-vertex of the chain that continues the loop of either region
+   there (both are tried; a region that passes the junction more than
+   once gives none). On the mesh border every vertex counts as fixed,
+   as ALGORITHM.md says. The first ``Xn`` (``n >= 2``) with
+   ``cos(VP, VXn) <= cos(180 - trim_angle)`` whose removal succeeds wins.
+   Removal computes, for each of the two regions, the shortest path from
+   ``V`` to ``Xn`` over edges of that region's faces (Euclidean edge
+   lengths, within ``trim_order + 1`` edges of ``V``) and takes the
+   shorter one, if it is shorter than the detour. The faces of that region
+   enclosed between the detour and the path (a flood fill that crosses
+   neither) move to the other region.
+
+Within a pass, changes are applied in the fixed order above; a change whose
+vertices were touched by an earlier change of the same pass waits for the
+next pass, so a pass always works on up-to-date boundaries. A removal is
+applied only if the losing region stays edge-connected, which is checked
+locally (within ``trim_order + 2`` edges of ``V``); a move it cannot confirm
+is skipped. Hence no region is ever cut in two, the region count never
+grows and every change strictly shortens the total boundary (the path is
+shorter than the detour it replaces; an island loses its whole loop), so
+the passes terminate.
+
+Every kernel is jitted (``cache=True``); the first call compiles them
+(a few seconds), later calls and processes reuse the cache.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from meshseg._validate import check_angle, check_labels, check_mesh, check_positive_int
+from meshseg.adjacency import build_topology
+from meshseg.labels import split_connected
+
+__all__ = [
+    "MAX_PASSES",
+    "BoundaryNetwork",
+    "boundary_network",
+    "boundary_vertex_angles",
+    "segment_vertices",
+    "trim_boundaries",
+]
+
+MAX_PASSES = 64
+"""Cap on trimming passes (each pass strictly shortens the boundary)."""
+
+
+# ----------------------------------------------------------------------------
+# Public API
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BoundaryNetwork:
+    """Region boundaries of a labelling as chains of mesh vertices.
+
+    Chain ``i`` is the vertex path
+    ``chain_vertices[chain_offsets[i]:chain_offsets[i + 1]]`` between the two
+    sides ``chain_regions[i]`` (``a < b``; ``a == -1`` for the mesh border).
+    It is closed when its first and last vertices are equal.
+
+    Attributes
+    ----------
+    n_regions : int
+        ``labels.max() + 1``.
+    chain_offsets : (c + 1,) int64
+    chain_vertices : (s,) int64
+    chain_regions : (c, 2) int64
+    chain_closed : (c,) bool
+    chain_lengths : (c,) float64
+        Euclidean length of each chain.
+    is_segment_vertex : (s,) bool
+        Per entry of `chain_vertices`: kept by segment-vertex extraction
+        (chain ends always are).
+    junctions : (j,) int64
+        Junction vertices, ascending: 3+ sides meet (the border counts as a
+        side), or the boundary passes more than once (pinch).
+    region_pairs : (q, 2) int64
+        Adjacent regions ``(a, b)``, ``a < b``, sorted (the border excluded).
+    pair_lengths : (q,) float64
+        Shared boundary length of each pair.
+    border_lengths : (n_regions,) float64
+        Length of each region's mesh-border boundary.
+    """
+
+    n_regions: int
+    chain_offsets: np.ndarray
+    chain_vertices: np.ndarray
+    chain_regions: np.ndarray
+    chain_closed: np.ndarray
+    chain_lengths: np.ndarray
+    is_segment_vertex: np.ndarray
+    junctions: np.ndarray
+    region_pairs: np.ndarray
+    pair_lengths: np.ndarray
+    border_lengths: np.ndarray
+
+    @property
+    def n_chains(self) -> int:
+        return int(self.chain_regions.shape[0])
+
+    def chain(self, i):
+        """Vertex path of chain `i`, (k,) int64 (a copy)."""
+        return self.chain_vertices[self.chain_offsets[i] : self.chain_offsets[i + 1]].copy()
+
+    def chain_segment_vertices(self, i):
+        """Segment-vertices of chain `i` in chain order, (k,) int64."""
+        s, e = self.chain_offsets[i], self.chain_offsets[i + 1]
+        return self.chain_vertices[s:e][self.is_segment_vertex[s:e]].copy()
+
+    def chains_between(self, a, b):
+        """Indices of the chains between regions `a` and `b` (-1: mesh border).
+
+        The order of `a` and `b` does not matter.
+
+        Returns
+        -------
+        (k,) int64
+        """
+        lo, hi = min(int(a), int(b)), max(int(a), int(b))
+        hit = (self.chain_regions[:, 0] == lo) & (self.chain_regions[:, 1] == hi)
+        return np.flatnonzero(hit)
+
+    def polylines(self, vertices, *, segment_only=False):
+        """Chains as coordinate polylines.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float
+        segment_only : bool
+            Keep only segment-vertices (the simplified boundary).
+
+        Returns
+        -------
+        list of (k, 3) float64
+            One per chain, in chain order; a closed chain repeats its first
+            point at the end.
+        """
+        v = np.asarray(vertices, dtype=np.float64)
+        out = []
+        for i in range(self.n_chains):
+            ids = self.chain_segment_vertices(i) if segment_only else self.chain(i)
+            out.append(v[ids])
+        return out
+
+
+def boundary_network(vertices, faces, labels, *, trim_angle=15.0, topology=None):
+    """The boundary network of any labelling.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    labels : (m,) int
+        Non-negative region ids (need not be contiguous).
+    trim_angle : float
+        Segment-vertex threshold ``δB`` in degrees (Eq. 3). In the network a
+        mesh-border run is simplified like any other chain.
+    topology : meshseg.adjacency.Topology, optional
+        Precomputed `build_topology(faces, n)`.
+
+    Returns
+    -------
+    BoundaryNetwork
+
+    Examples
+    --------
+    >>> v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    >>> f = np.array([[0, 1, 2], [0, 2, 3]])
+    >>> net = boundary_network(v, f, [0, 1])
+    >>> net.region_pairs.tolist(), net.pair_lengths.round(3).tolist()
+    ([[0, 1]], [1.414])
+    """
+    v, f = check_mesh(vertices, faces)
+    angle = check_angle(trim_angle, "trim_angle")
+    lab = check_labels(labels, f.shape[0])
+    topo = _topology(f, v.shape[0], topology)
+    vadj = _vertex_adjacency(topo.edges, v.shape[0])
+    ch = _chains_of(v, lab, topo, vadj, angle, border_fixed=False)
+    coff, cverts, cedges, cpair, seg, junction, _ = ch
+    nc = cpair.shape[0]
+    n_regions = int(lab.max()) + 1 if lab.size else 0
+
+    ev = topo.edges
+    safe = np.maximum(cedges, 0)
+    el = np.linalg.norm(v[ev[safe, 0]] - v[ev[safe, 1]], axis=1)
+    el[cedges < 0] = 0.0
+    chain_id = np.repeat(np.arange(nc), np.diff(coff))
+    lengths = np.bincount(chain_id, weights=el, minlength=nc)
+
+    inner = cpair[:, 0] >= 0
+    key = cpair[inner, 0] * (n_regions + 1) + cpair[inner, 1]
+    uk, inv = np.unique(key, return_inverse=True)
+    pairs = np.stack([uk // (n_regions + 1), uk % (n_regions + 1)], axis=1).astype(np.int64)
+    plen = np.bincount(inv.reshape(-1), weights=lengths[inner], minlength=uk.size)
+    border = np.bincount(cpair[~inner, 1], weights=lengths[~inner], minlength=n_regions)
+
+    return BoundaryNetwork(
+        n_regions=n_regions,
+        chain_offsets=coff,
+        chain_vertices=cverts,
+        chain_regions=cpair,
+        chain_closed=cverts[coff[:-1]] == cverts[coff[1:] - 1] if nc else np.zeros(0, bool),
+        chain_lengths=lengths,
+        is_segment_vertex=seg,
+        junctions=np.flatnonzero(junction).astype(np.int64),
+        region_pairs=pairs.reshape(-1, 2),
+        pair_lengths=plen.astype(np.float64),
+        border_lengths=border.astype(np.float64),
+    )
+
+
+def boundary_vertex_angles(points):
+    """ABV of every vertex of a closed polygon, in degrees.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        The loop in order, its first point not repeated.
+
+    Returns
+    -------
+    (k,) float64
+        Angle at ``points[i]`` between ``points[i-1] - points[i]`` and
+        ``points[i+1] - points[i]``, in ``[0, 180]`` (180 where a point
+        coincides with a neighbour).
+
+    Examples
+    --------
+    >>> sq = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0]], float)
+    >>> boundary_vertex_angles(sq).round(6).tolist()
+    [90.0, 180.0, 90.0, 90.0, 90.0]
+    """
+    p = _loop_points(points)
+    k = p.shape[0]
+    idx = np.arange(k)
+    return np.array([180.0 - _turn(p, (i - 1) % k, i, (i + 1) % k) for i in idx], dtype=np.float64)
+
+
+def segment_vertices(points, fixed=None, *, trim_angle=15.0):
+    """Segment-vertices of one closed loop (paper steps i-iii, Eq. 3).
+
+    Repeatedly removes the non-fixed vertex whose ABV is closest to 180
+    degrees (ties by position in the loop) while ``180 - ABV <= trim_angle``,
+    recomputing the ABV of its two neighbours from their remaining
+    neighbours; at least 3 vertices stay.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+        The loop in order, its first point not repeated.
+    fixed : (k,) bool, optional
+        Vertices that are never removed (junctions, border); none by default.
+    trim_angle : float
+        ``δB`` in degrees.
+
+    Returns
+    -------
+    (k,) bool
+        True for the segment-vertices.
+
+    Examples
+    --------
+    >>> sq = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0]], float)
+    >>> segment_vertices(sq).tolist()
+    [True, False, True, True, True]
+    """
+    p = _loop_points(points)
+    angle = check_angle(trim_angle, "trim_angle")
+    k = p.shape[0]
+    if fixed is None:
+        fx = np.zeros(k, dtype=bool)
+    else:
+        fx = np.asarray(fixed)
+        if fx.dtype != np.bool_:
+            raise TypeError(f"`fixed` must be bool, got dtype {fx.dtype}")
+        if fx.shape != (k,):
+            raise ValueError(f"`fixed` must have shape ({k},), got {fx.shape}")
+    # Vertex ids are loop positions, so ties break by position.
+    off = np.array([0, k + 1], dtype=np.int64)
+    ids = np.concatenate([np.arange(k), [0]]).astype(np.int64)
+    cand = np.concatenate([~fx, [False]])
+    keep = _extract(p, off, ids, np.ones(1, bool), cand, np.full(1, 3, np.int64),
+                    -np.ones((1, 2), np.int64), angle)
+    return keep[:k].copy()
+
+
+def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, topology=None):
+    """Stage 3: remove noisy boundary parts and noisy islands.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    labels : (m,) int
+        Non-negative region ids, every region edge-connected (stage 2 output).
+    trim_angle : float
+        ``δB`` in degrees (Eq. 3 and 4; the paper uses 10-20).
+    trim_order : int
+        ``N``: noisy parts must lie within ``N`` mesh edges of where they
+        start (D7a); islands within ``N`` edges of one of their boundary
+        vertices (D8).
+    topology : meshseg.adjacency.Topology, optional
+        Precomputed `build_topology(faces, n)`.
+
+    Returns
+    -------
+    (m,) int64
+        Labels numbered by first appearance; every region edge-connected;
+        never more regions than `labels` has.
+
+    Notes
+    -----
+    See the module docstring for the exact procedure and the decisions it
+    makes. The result depends only on the partition, the geometry and the
+    vertex numbering, not on the face order.
+
+    Examples
+    --------
+    A one-triangle island in a flat fan is absorbed:
+
+    >>> t = np.linspace(0, 2 * np.pi, 7)[:-1]
+    >>> v = np.vstack([[0, 0, 0], np.c_[np.cos(t), np.sin(t), 0 * t],
+    ...                np.c_[2 * np.cos(t), 2 * np.sin(t), 0 * t]])
+    >>> inner = [[0, 1 + i, 1 + (i + 1) % 6] for i in range(6)]
+    >>> outer = [[1 + i, 7 + i, 7 + (i + 1) % 6] for i in range(6)]
+    >>> outer += [[1 + i, 7 + (i + 1) % 6, 1 + (i + 1) % 6] for i in range(6)]
+    >>> trim_boundaries(v, inner + outer, [1] + [0] * 17).tolist() == [0] * 18
+    True
+    """
+    v, f = check_mesh(vertices, faces)
+    angle = check_angle(trim_angle, "trim_angle")
+    order = check_positive_int(trim_order, "trim_order")
+    # Compact ids in the order of the input ids (not of the faces), so that
+    # the order regions are visited in does not depend on the face order.
+    lab = np.unique(check_labels(labels, f.shape[0]), return_inverse=True)[1].reshape(-1)
+    lab = lab.astype(np.int64)
+    topo = _topology(f, v.shape[0], topology)
+    n = v.shape[0]
+    vadj = _vertex_adjacency(topo.edges, n)
+    work = _Work(n, f.shape[0], topo.edges.shape[0])
+    cos_limit = -math.cos(math.radians(angle))
+    edge_len = np.linalg.norm(v[topo.edges[:, 0]] - v[topo.edges[:, 1]], axis=1)
+    for _ in range(MAX_PASSES):
+        coff, cverts, cedges, cpair, seg, junction, partner = _chains_of(
+            v, lab, topo, vadj, angle, border_fixed=True
+        )
+        k = int(lab.max()) + 1
+        nb_off, nb_ids, on_border = _region_neighbours(coff, cedges, cpair, edge_len, k)
+        on_boundary = np.zeros(n, dtype=np.bool_)
+        on_boundary[cverts] = True
+        reg_off, reg_faces = _group_faces(lab, k)
+        work.dirty[:] = False
+        changed = _trim_pass(
+            v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
+            vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, junction,
+            partner, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
+            work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
+            work.fmark, work.fvis, work.emark, work.stamp,
+        )
+        if changed == 0:
+            break
+    return split_connected(lab, topo.face_pairs)
+
+
+# ----------------------------------------------------------------------------
+# Python-side helpers
+# ----------------------------------------------------------------------------
+
+
+class _Work:
+    """Scratch arrays reused across passes; stamps avoid clearing them."""
+
+    def __init__(self, n, m, e):
+        self.dirty = np.zeros(n, dtype=np.bool_)
+        self.vmark = np.zeros(n, dtype=np.int64)
+        self.vdist = np.zeros(n, dtype=np.int64)
+        self.vloc = np.zeros(n, dtype=np.int64)
+        self.queue = np.zeros(n, dtype=np.int64)
+        self.rmark = np.zeros(n, dtype=np.int64)
+        self.fmark = np.zeros(m, dtype=np.int64)
+        self.fvis = np.zeros(m, dtype=np.int64)
+        self.emark = np.zeros(e, dtype=np.int64)
+        self.stamp = np.zeros(1, dtype=np.int64)
+
+
+def _topology(faces, n, topology):
+    if topology is None:
+        return build_topology(faces, n)
+    if topology.n_faces != faces.shape[0] or topology.n_vertices != n:
+        raise ValueError(
+            f"`topology` is for {topology.n_faces} faces / {topology.n_vertices} vertices, "
+            f"got {faces.shape[0]} / {n}"
+        )
+    return topology
+
+
+def _loop_points(points):
+    p = np.asarray(points)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"`points` must be (k, 3), got shape {p.shape}")
+    if p.shape[0] < 3:
+        raise ValueError(f"`points` must have at least 3 loop vertices, got {p.shape[0]}")
+    return np.ascontiguousarray(p, dtype=np.float64)
+
+
+def _chains_of(v, lab, topo, vadj, angle, *, border_fixed):
+    """Chains of `lab` with their segment-vertex flags."""
+    is_bnd, pair, bdeg, junction = _classify(
+        lab, topo.n_vertices, topo.edges, topo.edge_face_offsets, topo.edge_faces,
+        topo.vertex_face_offsets, topo.vertex_faces,
+    )
+    coff, cverts, cedges, cpair = _trace_chains(
+        topo.edges, is_bnd, pair, bdeg, junction, vadj[0], vadj[1], vadj[2]
+    )
+    nc = cpair.shape[0]
+    first = cverts[coff[:-1]]
+    last = cverts[coff[1:] - 1]
+    closed = first == last
+    cand = ~junction[cverts]
+    cand[coff[:-1][~closed]] = False
+    cand[coff[1:][~closed] - 1] = False
+    if border_fixed:
+        cand &= np.repeat(cpair[:, 0] >= 0, np.diff(coff))
+    min_keep = np.where(closed, 3, 2).astype(np.int64)
+    partner = _chain_partners(coff, cverts, cpair, junction)
+    groups = _two_chain_loops(coff, cverts, cpair, partner)
+    seg = (
+        _extract(v, coff, cverts, closed, cand, min_keep, groups, angle)
+        if nc
+        else np.zeros(0, bool)
+    )
+    return coff, cverts, cedges, cpair, seg, junction, partner
+
+
+def _two_chain_loops(coff, cverts, cpair, partner):
+    """Loops made of two chains between the same two junctions, as (c, 2) group ids.
+
+    Such a loop has only two fixed vertices, so its chains together keep at
+    least one interior segment-vertex ("a loop keeps at least 3"). -1: none.
+    """
+    nc = cpair.shape[0]
+    groups = -np.ones((nc, 2), dtype=np.int64)
+    if nc == 0:
+        return groups
+    first = cverts[coff[:-1]]
+    last = cverts[coff[1:] - 1]
+    keys = {}
+    for c in np.flatnonzero(first != last):
+        for side in range(2):
+            if cpair[c, side] < 0:
+                continue
+            q0, q1 = partner[c, 0, side], partner[c, 1, side]
+            if q0 < 0 or q1 < 0 or q0 // 2 != q1 // 2 or q0 // 2 == c:
+                continue
+            key = (min(c, q0 // 2), max(c, q0 // 2), int(cpair[c, side]))
+            g = keys.setdefault(key, len(keys))
+            groups[c, 0 if groups[c, 0] < 0 else 1] = g
+    return groups
+
+
+def _chain_partners(coff, cverts, cpair, junction):
+    """For each chain end and side region, the chain end continuing that region's loop.
+
+    ``partner[c, end, side]`` is ``2 * c2 + end2`` or -1 (no chain end, or
+    the region passes the junction more than once).
+    """
+    nc = cpair.shape[0]
+    partner = -np.ones((nc, 2, 2), dtype=np.int64)
+    if nc == 0:
+        return partner
+    first = cverts[coff[:-1]]
+    last = cverts[coff[1:] - 1]
+    open_ = ~((first == last) & ~junction[first])
+    c = np.flatnonzero(open_)
+    cc = np.repeat(c, 4)
+    end = np.tile([0, 0, 1, 1], c.size)
+    side = np.tile([0, 1, 0, 1], c.size)
+    vert = np.where(end == 0, first[cc], last[cc])
+    reg = cpair[cc, side]
+    ok = reg >= 0
+    cc, end, side, vert, reg = cc[ok], end[ok], side[ok], vert[ok], reg[ok]
+    o = np.lexsort((side, end, cc, reg, vert))
+    cc, end, side, vert, reg = cc[o], end[o], side[o], vert[o], reg[o]
+    new = np.ones(vert.size, dtype=bool)
+    new[1:] = (vert[1:] != vert[:-1]) | (reg[1:] != reg[:-1])
+    gid = np.cumsum(new) - 1
+    size = np.bincount(gid)[gid]
+    start = np.flatnonzero(new)[gid]
+    two = size == 2
+    i = np.flatnonzero(two)
+    mate = np.where(i == start[i], i + 1, i - 1)
+    partner[cc[i], end[i], side[i]] = 2 * cc[mate] + end[mate]
+    return partner
+
+
+def _region_neighbours(coff, cedges, cpair, edge_len, k):
+    """Neighbours of every region, longest shared boundary first (ties: smaller id).
+
+    Returns CSR ``(offsets (k + 1,), ids)`` and a (k,) flag for regions on
+    the mesh border.
+    """
+    nc = cpair.shape[0]
+    border = np.zeros(k, dtype=np.bool_)
+    if nc == 0:
+        return np.zeros(k + 1, dtype=np.int64), np.zeros(0, dtype=np.int64), border
+    safe = np.maximum(cedges, 0)
+    el = np.where(cedges >= 0, edge_len[safe], 0.0)
+    clen = np.bincount(np.repeat(np.arange(nc), np.diff(coff)), weights=el, minlength=nc)
+    border[cpair[cpair[:, 0] < 0, 1]] = True
+    inner = cpair[:, 0] >= 0
+    r = np.concatenate([cpair[inner, 0], cpair[inner, 1]])
+    o = np.concatenate([cpair[inner, 1], cpair[inner, 0]])
+    w = np.concatenate([clen[inner], clen[inner]])
+    key, inv = np.unique(r * k + o, return_inverse=True)
+    tot = np.bincount(inv.reshape(-1), weights=w, minlength=key.size)
+    kr, ko = key // k, key % k
+    order = np.lexsort((ko, -tot, kr))
+    off = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(np.bincount(kr, minlength=k), out=off[1:])
+    return off, ko[order].astype(np.int64), border
+
+
+# ----------------------------------------------------------------------------
+# Kernels
+# ----------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _vertex_adjacency(edges, n):
+    """CSR of each vertex's neighbours and the connecting edge ids (edge-id order)."""
+    ne = edges.shape[0]
+    off = np.zeros(n + 1, dtype=np.int64)
+    for e in range(ne):
+        off[edges[e, 0] + 1] += 1
+        off[edges[e, 1] + 1] += 1
+    for v in range(n):
+        off[v + 1] += off[v]
+    fill = off[:-1].copy()
+    nbr = np.empty(2 * ne, dtype=np.int64)
+    eid = np.empty(2 * ne, dtype=np.int64)
+    for e in range(ne):
+        a, b = edges[e, 0], edges[e, 1]
+        nbr[fill[a]] = b
+        eid[fill[a]] = e
+        fill[a] += 1
+        nbr[fill[b]] = a
+        eid[fill[b]] = e
+        fill[b] += 1
+    return off, nbr, eid
+
+
+@njit(cache=True)
+def _group_faces(labels, k):
+    """CSR of the faces of each label ``0..k-1`` (ascending)."""
+    m = labels.shape[0]
+    off = np.zeros(k + 1, dtype=np.int64)
+    for f in range(m):
+        off[labels[f] + 1] += 1
+    for r in range(k):
+        off[r + 1] += off[r]
+    fill = off[:-1].copy()
+    out = np.empty(m, dtype=np.int64)
+    for f in range(m):
+        out[fill[labels[f]]] = f
+        fill[labels[f]] += 1
+    return off, out
+
+
+@njit(cache=True)
+def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
+    """Boundary edges with their side pair, boundary degree and junctions."""
+    ne = edges.shape[0]
+    is_bnd = np.zeros(ne, dtype=np.bool_)
+    pair = -np.ones((ne, 2), dtype=np.int64)
+    bdeg = np.zeros(n, dtype=np.int64)
+    border = np.zeros(n, dtype=np.bool_)
+    nonmanifold = np.zeros(n, dtype=np.bool_)
+    for e in range(ne):
+        s, t = e_off[e], e_off[e + 1]
+        if t == s:
+            continue
+        l0 = labels[e_faces[s]]
+        if t - s == 1:
+            pair[e, 1] = l0
+            border[edges[e, 0]] = True
+            border[edges[e, 1]] = True
+        else:
+            lo = l0
+            hi = l0
+            for i in range(s + 1, t):
+                x = labels[e_faces[i]]
+                lo = min(lo, x)
+                hi = max(hi, x)
+            if lo == hi:
+                continue
+            pair[e, 0] = lo
+            pair[e, 1] = hi
+            if t - s > 2:
+                nonmanifold[edges[e, 0]] = True
+                nonmanifold[edges[e, 1]] = True
+        is_bnd[e] = True
+        bdeg[edges[e, 0]] += 1
+        bdeg[edges[e, 1]] += 1
+    junction = np.zeros(n, dtype=np.bool_)
+    for v in range(n):
+        if bdeg[v] == 0:
+            continue
+        if bdeg[v] != 2 or nonmanifold[v]:
+            junction[v] = True
+            continue
+        sides = 1 if border[v] else 0
+        l1 = -1
+        l2 = -1
+        for i in range(vf_off[v], vf_off[v + 1]):
+            x = labels[vf[i]]
+            if x == l1 or x == l2:
+                continue
+            if l1 < 0:
+                l1 = x
+            elif l2 < 0:
+                l2 = x
+            else:
+                sides = 3
+                break
+            sides += 1
+        if sides >= 3:
+            junction[v] = True
+    return is_bnd, pair, bdeg, junction
+
+
+@njit(cache=True)
+def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used):
+    for i in range(vadj_off[v], vadj_off[v + 1]):
+        e = vadj_edge[i]
+        if is_bnd[e] and not used[e]:
+            return e
+    return -1
+
+
+@njit(cache=True)
+def _trace_chains(edges, is_bnd, pair, bdeg, junction, vadj_off, vadj_nbr, vadj_edge):
+    """Chains: paths from junction to junction, then junction-free cycles.
+
+    Deterministic: junctions by increasing vertex id, their boundary edges
+    in edge-id order; a cycle starts at its lowest vertex. ``cedges[p]`` is
+    the edge from position ``p`` to ``p + 1`` (-1 at a chain's last position).
+    """
+    ne = edges.shape[0]
+    n = junction.shape[0]
+    nb = 0
+    for e in range(ne):
+        if is_bnd[e]:
+            nb += 1
+    cverts = np.empty(2 * nb + 1, dtype=np.int64)
+    cedges = -np.ones(2 * nb + 1, dtype=np.int64)
+    coff = np.zeros(nb + 1, dtype=np.int64)
+    cpair = np.empty((nb, 2), dtype=np.int64)
+    used = np.zeros(ne, dtype=np.bool_)
+    nc = 0
+    pos = 0
+    for phase in range(2):
+        for v in range(n):
+            if bdeg[v] == 0 or junction[v] != (phase == 0):
+                continue
+            while True:
+                e = _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used)
+                if e < 0:
+                    break
+                cpair[nc, 0] = pair[e, 0]
+                cpair[nc, 1] = pair[e, 1]
+                cverts[pos] = v
+                pos += 1
+                cur = v
+                while True:
+                    used[e] = True
+                    cedges[pos - 1] = e
+                    nxt = edges[e, 0] + edges[e, 1] - cur
+                    cverts[pos] = nxt
+                    pos += 1
+                    if junction[nxt] or nxt == v:
+                        break
+                    e = _next_boundary_edge(nxt, vadj_off, vadj_edge, is_bnd, used)
+                    if e < 0:
+                        break
+                    cur = nxt
+                nc += 1
+                coff[nc] = pos
+    return coff[: nc + 1].copy(), cverts[:pos].copy(), cedges[:pos].copy(), cpair[:nc].copy()
+
+
+@njit(cache=True)
+def _turn(points, u, v, w):
+    """``180 - ABV`` at `v` in degrees, from its loop neighbours `u` and `w`."""
+    ax = points[u, 0] - points[v, 0]
+    ay = points[u, 1] - points[v, 1]
+    az = points[u, 2] - points[v, 2]
+    bx = points[w, 0] - points[v, 0]
+    by = points[w, 1] - points[v, 1]
+    bz = points[w, 2] - points[v, 2]
+    na = math.sqrt(ax * ax + ay * ay + az * az)
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    if na == 0.0 or nb == 0.0:
+        return 0.0
+    c = (ax * bx + ay * by + az * bz) / (na * nb)
+    c = min(1.0, max(-1.0, c))
+    return 180.0 - math.degrees(math.acos(c))
+
+
+@njit(cache=True)
+def _extract(points, off, verts, cyclic, cand, min_keep, groups, trim_angle):
+    """Greedy segment-vertex extraction on every sequence of a CSR at once.
+
+    Sequence ``c`` is ``verts[off[c]:off[c + 1]]``; a cyclic one repeats its
+    first vertex at the end (that position mirrors the first). Candidates
+    are removed while ``180 - ABV <= trim_angle``, the closest to 180 first
+    (ties by vertex id), as long as the sequence keeps ``min_keep[c]``
+    positions and each of its `groups` (two-chain loops) keeps one interior
+    position. The sequences are otherwise independent, so one heap serves
+    them all in the global greedy order.
+    """
+    s = verts.shape[0]
+    nseq = off.shape[0] - 1
+    keep = np.ones(s, dtype=np.bool_)
+    prv = np.arange(s)
+    nxt = np.arange(s)
+    cur = np.full(s, np.inf)
+    seq_of = np.zeros(s, dtype=np.int64)
+    remaining = np.zeros(nseq, dtype=np.int64)
+    heap = [(np.inf, np.int64(-1), np.int64(-1))]
+    n_groups = 0
+    for c in range(nseq):
+        n_groups = max(n_groups, groups[c, 0] + 1, groups[c, 1] + 1)
+    interior = np.zeros(n_groups, dtype=np.int64)
+    for c in range(nseq):
+        for g in groups[c]:
+            if g >= 0:
+                interior[g] += off[c + 1] - off[c] - 2
+    for c in range(nseq):
+        o = off[c]
+        length = off[c + 1] - o - 1 if cyclic[c] else off[c + 1] - o
+        remaining[c] = length
+        for i in range(length):
+            p = o + i
+            seq_of[p] = c
+            if cyclic[c]:
+                prv[p] = o + (i - 1) % length
+                nxt[p] = o + (i + 1) % length
+            else:
+                prv[p] = max(p - 1, o)
+                nxt[p] = min(p + 1, o + length - 1)
+        if length <= min_keep[c] or length < 3:
+            continue
+        for i in range(length):
+            p = o + i
+            if cand[p]:
+                d = _turn(points, verts[prv[p]], verts[p], verts[nxt[p]])
+                cur[p] = d
+                if d <= trim_angle:
+                    heap.append((d, verts[p], np.int64(p)))
+    heapq.heapify(heap)
+    while len(heap) > 0:
+        d, _, p = heapq.heappop(heap)
+        if p < 0 or d > trim_angle:
+            break
+        if not keep[p] or d != cur[p]:
+            continue
+        c = seq_of[p]
+        if remaining[c] <= min_keep[c]:
+            continue
+        blocked = False
+        for g in groups[c]:
+            if g >= 0 and interior[g] <= 1:
+                blocked = True
+        if blocked:
+            continue
+        keep[p] = False
+        remaining[c] -= 1
+        for g in groups[c]:
+            if g >= 0:
+                interior[g] -= 1
+        a = prv[p]
+        b = nxt[p]
+        nxt[a] = b
+        prv[b] = a
+        for q in (a, b):
+            if cand[q] and keep[q]:
+                nd = _turn(points, verts[prv[q]], verts[q], verts[nxt[q]])
+                cur[q] = nd
+                if nd <= trim_angle:
+                    heapq.heappush(heap, (nd, verts[q], q))
+    for c in range(nseq):
+        if cyclic[c]:
+            keep[off[c + 1] - 1] = keep[off[c]]
+    return keep
+
+
+@njit(cache=True)
+def _ball(v0, depth, vadj_off, vadj_nbr, mark, dist, stamp, queue):
+    """Breadth-first ball of mesh-edge radius `depth`; returns its size (members in `queue`)."""
+    mark[v0] = stamp
+    dist[v0] = 0
+    queue[0] = v0
+    head = 0
+    tail = 1
+    while head < tail:
+        u = queue[head]
+        head += 1
+        du = dist[u]
+        if du >= depth:
+            continue
+        for i in range(vadj_off[u], vadj_off[u + 1]):
+            w = vadj_nbr[i]
+            if mark[w] != stamp:
+                mark[w] = stamp
+                dist[w] = du + 1
+                queue[tail] = w
+                tail += 1
+    return tail
+
+
+@njit(cache=True)
+def _edge_len(vertices, a, b):
+    dx = vertices[a, 0] - vertices[b, 0]
+    dy = vertices[a, 1] - vertices[b, 1]
+    dz = vertices[a, 2] - vertices[b, 2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def _edge_touches(e, region, e_off, e_faces, labels):
+    for i in range(e_off[e], e_off[e + 1]):
+        if labels[e_faces[i]] == region:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _face_within(f, faces, mark, dist, stamp, lim):
+    for k in range(3):
+        v = faces[f, k]
+        if mark[v] != stamp or dist[v] > lim:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _shortest(src, dst, region, lim, nball, vertices, labels, e_off, e_faces,
+              vadj_off, vadj_nbr, vadj_edge, mark, dist, stamp, queue, loc):
+    """Dijkstra from `src` to `dst` over edges of `region`'s faces inside the ball.
+
+    Returns (length, edge ids of the path); length is inf when unreachable.
+    """
+    for i in range(nball):
+        loc[queue[i]] = i
+    dd = np.full(nball, np.inf)
+    done = np.zeros(nball, dtype=np.bool_)
+    pe = -np.ones(nball, dtype=np.int64)
+    pv = -np.ones(nball, dtype=np.int64)
+    dd[loc[src]] = 0.0
+    target = loc[dst]
+    while True:
+        best = np.inf
+        u = -1
+        for i in range(nball):
+            if not done[i] and dd[i] < best:
+                best = dd[i]
+                u = i
+        if u < 0 or u == target:
+            break
+        done[u] = True
+        vu = queue[u]
+        for j in range(vadj_off[vu], vadj_off[vu + 1]):
+            w = vadj_nbr[j]
+            if mark[w] != stamp or dist[w] > lim:
+                continue
+            lw = loc[w]
+            if done[lw]:
+                continue
+            e = vadj_edge[j]
+            if not _edge_touches(e, region, e_off, e_faces, labels):
+                continue
+            nd = dd[u] + _edge_len(vertices, vu, w)
+            if nd < dd[lw]:
+                dd[lw] = nd
+                pe[lw] = e
+                pv[lw] = u
+    if dd[target] == np.inf:
+        return np.inf, np.zeros(0, dtype=np.int64)
+    k = 0
+    i = target
+    while pv[i] >= 0:
+        k += 1
+        i = pv[i]
+    path = np.empty(k, dtype=np.int64)
+    i = target
+    k = 0
+    while pv[i] >= 0:
+        path[k] = pe[i]
+        k += 1
+        i = pv[i]
+    return dd[target], path
+
+
+@njit(cache=True)
+def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edges,
+                e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, dirty, vmark, vdist,
+                vloc, queue, fmark, fvis, emark, stamp, ball_stamp):
+    """D7b: move the faces enclosed by the detour and the shorter shortest path."""
+    for v in dv:
+        if dirty[v]:
+            return False
+    detour = 0.0
+    for i in range(dv.shape[0] - 1):
+        detour += _edge_len(vertices, dv[i], dv[i + 1])
+    src = dv[0]
+    dst = dv[dv.shape[0] - 1]
+    la, pa = _shortest(src, dst, ra, order + 1, nball, vertices, labels, e_off, e_faces,
+                       vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc)
+    lb, pb = _shortest(src, dst, rb, order + 1, nball, vertices, labels, e_off, e_faces,
+                       vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc)
+    if lb < la:
+        x, y, lp, path = rb, ra, lb, pb
+    else:
+        x, y, lp, path = ra, rb, la, pa
+    if not lp < detour * (1.0 - 1e-9):
+        return False
+    stamp[0] += 1
+    ps = stamp[0]
+    for e in path:
+        emark[e] = ps
+    # Flood fill of region x from the detour, stopped by the path.
+    stamp[0] += 1
+    es = stamp[0]  # members of the enclosed set
+    stamp[0] += 1
+    as_ = stamp[0]  # x faces next to it, outside it
+    cap = 64 * (order + 1) * (order + 1)
+    stack = np.empty(cap, dtype=np.int64)
+    members = np.empty(cap, dtype=np.int64)
+    ns = 0
+    nm = 0
+    for e in de:
+        if emark[e] == ps:
+            continue
+        for i in range(e_off[e], e_off[e + 1]):
+            g = e_faces[i]
+            if labels[g] != x or fmark[g] == es:
+                continue
+            if nm >= cap or not _face_within(g, faces, vmark, vdist, ball_stamp, order + 1):
+                return False
+            fmark[g] = es
+            stack[ns] = g
+            members[nm] = g
+            ns += 1
+            nm += 1
+    if nm == 0:
+        return False
+    while ns > 0:
+        ns -= 1
+        f = stack[ns]
+        for k in range(3):
+            e = face_edges[f, k]
+            if e < 0 or emark[e] == ps:
+                continue
+            for i in range(e_off[e], e_off[e + 1]):
+                g = e_faces[i]
+                if g == f or labels[g] != x or fmark[g] == es:
+                    continue
+                if nm >= cap or not _face_within(g, faces, vmark, vdist, ball_stamp, order + 1):
+                    return False
+                fmark[g] = es
+                stack[ns] = g
+                members[nm] = g
+                ns += 1
+                nm += 1
+    for i in range(nm):
+        for k in range(3):
+            if dirty[faces[members[i], k]]:
+                return False
+    # The faces of x bordering the enclosed set must stay connected without it.
+    na = 0
+    first_a = -1
+    for i in range(nm):
+        f = members[i]
+        for k in range(3):
+            e = face_edges[f, k]
+            if e < 0:
+                continue
+            for j in range(e_off[e], e_off[e + 1]):
+                g = e_faces[j]
+                if labels[g] == x and fmark[g] != es and fmark[g] != as_:
+                    fmark[g] = as_
+                    na += 1
+                    if first_a < 0:
+                        first_a = g
+    if na > 1:
+        stamp[0] += 1
+        vs = stamp[0]
+        big = np.empty(nball * 8 + 8, dtype=np.int64)
+        if not _face_within(first_a, faces, vmark, vdist, ball_stamp, order + 2):
+            return False
+        fvis[first_a] = vs
+        big[0] = first_a
+        nbig = 1
+        found = 1
+        while nbig > 0 and found < na:
+            nbig -= 1
+            f = big[nbig]
+            for k in range(3):
+                e = face_edges[f, k]
+                if e < 0:
+                    continue
+                for j in range(e_off[e], e_off[e + 1]):
+                    g = e_faces[j]
+                    if labels[g] != x or fmark[g] == es or fvis[g] == vs:
+                        continue
+                    if not _face_within(g, faces, vmark, vdist, ball_stamp, order + 2):
+                        continue
+                    if nbig >= big.shape[0]:
+                        return False
+                    fvis[g] = vs
+                    if fmark[g] == as_:
+                        found += 1
+                    big[nbig] = g
+                    nbig += 1
+        if found < na:
+            return False
+    for i in range(nm):
+        f = members[i]
+        labels[f] = y
+        for k in range(3):
+            dirty[faces[f, k]] = True
+    return True
+
+
+@njit(cache=True)
+def _cpos(t, length, cyc, bwd):
+    """Chain position of walk position `t`."""
+    if cyc:
+        t = t % length
+        return (length - t) % length if bwd else t
+    return length - t if bwd else t
+
+
+@njit(cache=True)
+def _pred_vertex(q, coff, cverts, seg):
+    """Segment-vertex next to the junction end ``q = 2 * chain + end`` of a chain."""
+    c = q // 2
+    o = coff[c]
+    length = coff[c + 1] - o - 1
+    if q % 2 == 1:
+        for k in range(length - 1, -1, -1):
+            if seg[o + k]:
+                return cverts[o + k]
+    else:
+        for k in range(1, length + 1):
+            if seg[o + k]:
+                return cverts[o + k]
+    return -1
+
+
+@njit(cache=True)
+def _cos(vertices, v, p, x):
+    ax = vertices[p, 0] - vertices[v, 0]
+    ay = vertices[p, 1] - vertices[v, 1]
+    az = vertices[p, 2] - vertices[v, 2]
+    bx = vertices[x, 0] - vertices[v, 0]
+    by = vertices[x, 1] - vertices[v, 1]
+    bz = vertices[x, 2] - vertices[v, 2]
+    na = math.sqrt(ax * ax + ay * ay + az * az)
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    if na == 0.0 or nb == 0.0:
+        return 2.0
+    return (ax * bx + ay * by + az * bz) / (na * nb)
+
+
+@njit(cache=True)
+def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_nbr, vmark,
+              vdist, queue, rmark, stamp):
+    """Whether region `r` lies within `order` mesh edges of one of its boundary vertices.
+
+    Leaves ``rmark == stamp[0]`` on the region's vertices when it returns.
+    Returns (small, touched-a-dirty-vertex is left to the caller).
+    """
+    stamp[0] += 1
+    rs = stamp[0]
+    nrv = 0
+    v0 = -1
+    for i in range(reg_off[r], reg_off[r + 1]):
+        f = reg_faces[i]
+        for j in range(3):
+            v = faces[f, j]
+            if rmark[v] != rs:
+                rmark[v] = rs
+                nrv += 1
+                v0 = v
+    if v0 < 0:
+        return False
+    # Within `order` of one vertex puts every vertex within 2 * order of any.
+    stamp[0] += 1
+    nb = _ball(v0, 2 * order, vadj_off, vadj_nbr, vmark, vdist, stamp[0], queue)
+    hit = 0
+    for i in range(nb):
+        if rmark[queue[i]] == rs:
+            hit += 1
+    if hit < nrv:
+        return False
+    # The centres are collected first: the balls below reuse `queue`.
+    centres = np.empty(nrv, dtype=np.int64)
+    nce = 0
+    for i in range(nb):
+        u = queue[i]
+        if rmark[u] == rs and on_boundary[u]:
+            centres[nce] = u
+            nce += 1
+    for t in range(nce):
+        stamp[0] += 1
+        nb = _ball(centres[t], order, vadj_off, vadj_nbr, vmark, vdist, stamp[0], queue)
+        hit = 0
+        for i in range(nb):
+            if rmark[queue[i]] == rs:
+                hit += 1
+        if hit == nrv:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
+                  order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp):
+    """Small regions join a neighbour (D8, extended). Returns the number absorbed.
+
+    A region is small when it lies within `order` mesh edges of one of its
+    boundary vertices. A small region off the mesh border joins its only
+    neighbour (D8), or else the neighbour sharing the longest boundary
+    among those that are not small themselves (none: it stays).
+    """
+    k = on_border.shape[0]
+    small = np.zeros(k, dtype=np.bool_)
+    for r in range(k):
+        if nb_off[r + 1] > nb_off[r]:
+            small[r] = _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off,
+                                 vadj_nbr, vmark, vdist, queue, rmark, stamp)
+    reg_dirty = np.zeros(k, dtype=np.bool_)
+    changed = 0
+    for r in range(k):
+        if not small[r] or on_border[r] or reg_dirty[r]:
+            continue
+        s = -1
+        if nb_off[r + 1] - nb_off[r] == 1:
+            s = nb_ids[nb_off[r]]
+        else:
+            for i in range(nb_off[r], nb_off[r + 1]):
+                if not small[nb_ids[i]]:
+                    s = nb_ids[i]
+                    break
+        if s < 0:
+            continue
+        blocked = False
+        for i in range(nb_off[r], nb_off[r + 1]):
+            blocked = blocked or reg_dirty[nb_ids[i]]
+        for i in range(reg_off[r], reg_off[r + 1]):
+            for j in range(3):
+                blocked = blocked or dirty[faces[reg_faces[i], j]]
+        if blocked:
+            continue
+        for i in range(reg_off[r], reg_off[r + 1]):
+            f = reg_faces[i]
+            labels[f] = s
+            for j in range(3):
+                dirty[faces[f, j]] = True
+        reg_dirty[r] = True
+        for i in range(nb_off[r], nb_off[r + 1]):
+            reg_dirty[nb_ids[i]] = True
+        changed += 1
+    return changed
+
+
+@njit(cache=True)
+def _trim_pass(vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
+               vadj_edge, coff, cverts, cedges, cpair, seg, junction, partner, nb_off,
+               nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty,
+               vmark, vdist, vloc, queue, rmark, fmark, fvis, emark, stamp):
+    """One trimming pass: small regions, then noisy parts. Returns the number of changes."""
+    changed = _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
+                            reg_faces, order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue,
+                            rmark, stamp)
+    nc = cpair.shape[0]
+    for c in range(nc):
+        ra = cpair[c, 0]
+        rb = cpair[c, 1]
+        if ra < 0:
+            continue
+        o = coff[c]
+        length = coff[c + 1] - o - 1
+        cyc = cverts[o] == cverts[o + length] and not junction[cverts[o]]
+        npos = length if cyc else length + 1
+        sv = np.empty(npos, dtype=np.int64)
+        for bwd in (False, True):
+            k = 0
+            for t in range(npos):
+                if seg[o + _cpos(t, length, cyc, bwd)]:
+                    sv[k] = t
+                    k += 1
+            if cyc and k < 3:
+                continue
+            n_start = k if cyc else k - 1
+            for j in range(n_start):
+                iv = sv[j]
+                vv = cverts[o + _cpos(iv, length, cyc, bwd)]
+                if dirty[vv]:
+                    continue
+                p0 = -1
+                p1 = -1
+                if cyc or j > 0:
+                    p0 = cverts[o + _cpos(sv[(j - 1) % k], length, cyc, bwd)]
+                else:
+                    end = 1 if bwd else 0
+                    for side in range(2):
+                        q = partner[c, end, side]
+                        if q >= 0:
+                            pv = _pred_vertex(q, coff, cverts, seg)
+                            if p0 < 0:
+                                p0 = pv
+                            elif pv != p0:
+                                p1 = pv
+                if p0 < 0:
+                    continue
+                stamp[0] += 1
+                bs = stamp[0]
+                nball = _ball(vv, order + 2, vadj_off, vadj_nbr, vmark, vdist, bs, queue)
+                nseg = 0
+                t = iv
+                done = False
+                while not done:
+                    t += 1
+                    if t - iv > length or (not cyc and t > length):
+                        break
+                    cp = _cpos(t, length, cyc, bwd)
+                    w = cverts[o + cp]
+                    if w == vv or vmark[w] != bs or vdist[w] > order:
+                        break
+                    if not seg[o + cp]:
+                        continue
+                    nseg += 1
+                    if nseg < 2:
+                        continue
+                    hit = _cos(vertices, vv, p0, w) <= cos_limit
+                    if not hit and p1 >= 0:
+                        hit = _cos(vertices, vv, p1, w) <= cos_limit
+                    if not hit:
+                        continue
+                    nd = t - iv
+                    dv = np.empty(nd + 1, dtype=np.int64)
+                    de = np.empty(nd, dtype=np.int64)
+                    for i in range(nd + 1):
+                        dv[i] = cverts[o + _cpos(iv + i, length, cyc, bwd)]
+                    for i in range(nd):
+                        if bwd:
+                            de[i] = cedges[o + _cpos(iv + i + 1, length, cyc, bwd)]
+                        else:
+                            de[i] = cedges[o + _cpos(iv + i, length, cyc, bwd)]
+                    if _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels,
+                                   face_edges, e_off, e_faces, vadj_off, vadj_nbr, vadj_edge,
+                                   dirty, vmark, vdist, vloc, queue, fmark, fvis, emark,
+                                   stamp, bs):
+                        changed += 1
+                        done = True
+    return changed
