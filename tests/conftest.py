@@ -132,7 +132,7 @@ def icosahedron_5120():
 
 
 def _random_grid(rng, generic, scale):
-    nx, ny = int(rng.integers(2, 6)), int(rng.integers(2, 6))
+    nx, ny = int(rng.integers(2, 7)), int(rng.integers(2, 7))
     if generic:
         h = rng.normal(scale=scale, size=(nx, ny))
         jitter = rng.uniform(-0.2, 0.2, size=(nx, ny, 2))
