@@ -14,19 +14,34 @@ Segment-vertex extraction (Eq. 3) runs once per chain rather than once per
 region loop. The two are the same: a fixed vertex is never removed, so
 removing a vertex updates the ABV of neighbours within its own chain only,
 and the greedy order inside a chain does not depend on the other chains.
-The loop minimum ("a loop keeps at least 3") is applied per chain: a closed
-chain keeps 3 vertices, an open chain keeps one interior vertex when
-another chain joins the same two junctions (the two could otherwise make a
-two-vertex loop) and none otherwise. Running per chain makes both sides of
-a chain agree on its segment-vertices, which the boundary network needs.
+The loop minimum ("a loop keeps at least 3") is applied to chains: a
+closed chain keeps 3 vertices, and the two chains of a loop that has only
+two fixed vertices (two chains joining the same two junctions around one
+region) keep one interior vertex between them, in the same global greedy
+order. Running per chain makes both sides of a chain agree on its
+segment-vertices, which the boundary network needs.
 
 Trimming repeats passes until a pass changes nothing (at most
 `MAX_PASSES`). Each pass recomputes the chains and then, in this order:
 
-1. **Islands (D8).** A region whose whole boundary is one junction-free
-   cycle shared with one other region, and whose vertices all lie within
-   ``trim_order`` mesh edges of one vertex of that cycle, joins the other
-   region. Regions are visited by increasing id.
+1. **Small regions (D8, extended).** A region is *small* when all its
+   vertices lie within ``trim_order`` mesh edges of one of its boundary
+   vertices. A small region off the mesh border with a single neighbour
+   joins it (D8). Project extension: a small region with several
+   neighbours joins the neighbour it shares the longest boundary with
+   (ties: smaller id) among the neighbours that are not small themselves;
+   if all are small it stays. Reason: after stage 2 on the noisy box and
+   icosahedron, most leftover regions are 1-5 triangles sitting on a
+   crease or at a corner where 3-5 true faces meet, or pairs of tiny
+   regions forming one island; their boundaries are too jagged for Eq. 4
+   to fire, and D8 alone (one neighbour) misses them (icosahedron X = 10:
+   17 of 20 seeds reach 20 regions with D8 alone, 20 of 20 with the
+   extension; box: 10-20 regions instead of 6). They are noisy parts in
+   the paper's sense (smaller than the ``N``-th order neighbourhood). The
+   "not small" condition keeps coarse solids intact (a 12-triangle box or
+   a 20-triangle icosahedron keep every face: all faces are small there).
+   Regions are visited by increasing id; a region next to one absorbed in
+   the same pass waits for the next pass.
 2. **Noisy parts (Eq. 4, D7a, D7b).** Every chain between two regions is
    walked in both directions; each segment-vertex ``V`` is tested against
    the following segment-vertices ``X2, X3, ...`` while the chain path stays
@@ -50,9 +65,13 @@ next pass, so a pass always works on up-to-date boundaries. A removal is
 applied only if the losing region stays edge-connected, which is checked
 locally (within ``trim_order + 2`` edges of ``V``); a move it cannot confirm
 is skipped. Hence no region is ever cut in two, the region count never
-grows and every change strictly shortens the total boundary (the path is
-shorter than the detour it replaces; an island loses its whole loop), so
-the passes terminate.
+grows and every change shortens the total boundary (the path is shorter
+than the detour it replaces; a small region's shared boundary with its
+target disappears), so the passes terminate.
+
+Region ids are compacted in the order of the input ids, not of the faces,
+so the result depends on the partition, the geometry and the vertex
+numbering but not on the face order.
 
 Every kernel is jitted (``cache=True``); the first call compiles them
 (a few seconds), later calls and processes reuse the cache.
@@ -445,12 +464,13 @@ def _loop_points(points):
 
 def _chains_of(v, lab, topo, vadj, angle, *, border_fixed):
     """Chains of `lab` with their segment-vertex flags."""
-    is_bnd, pair, bdeg, junction = _classify(
+    is_bnd, bdeg, junction = _classify(
         lab, topo.n_vertices, topo.edges, topo.edge_face_offsets, topo.edge_faces,
         topo.vertex_face_offsets, topo.vertex_faces,
     )
     coff, cverts, cedges, cpair = _trace_chains(
-        topo.edges, is_bnd, pair, bdeg, junction, vadj[0], vadj[1], vadj[2]
+        topo.edges, topo.edge_face_offsets, topo.edge_faces, lab, is_bnd, bdeg, junction,
+        vadj[0], vadj[1], vadj[2],
     )
     nc = cpair.shape[0]
     first = cverts[coff[:-1]]
@@ -608,10 +628,9 @@ def _group_faces(labels, k):
 
 @njit(cache=True)
 def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
-    """Boundary edges with their side pair, boundary degree and junctions."""
+    """Boundary edges, boundary degree of each vertex and junctions."""
     ne = edges.shape[0]
     is_bnd = np.zeros(ne, dtype=np.bool_)
-    pair = -np.ones((ne, 2), dtype=np.int64)
     bdeg = np.zeros(n, dtype=np.int64)
     border = np.zeros(n, dtype=np.bool_)
     nonmanifold = np.zeros(n, dtype=np.bool_)
@@ -621,7 +640,6 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
             continue
         l0 = labels[e_faces[s]]
         if t - s == 1:
-            pair[e, 1] = l0
             border[edges[e, 0]] = True
             border[edges[e, 1]] = True
         else:
@@ -633,8 +651,6 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
                 hi = max(hi, x)
             if lo == hi:
                 continue
-            pair[e, 0] = lo
-            pair[e, 1] = hi
             if t - s > 2:
                 nonmanifold[edges[e, 0]] = True
                 nonmanifold[edges[e, 1]] = True
@@ -665,7 +681,7 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
             sides += 1
         if sides >= 3:
             junction[v] = True
-    return is_bnd, pair, bdeg, junction
+    return is_bnd, bdeg, junction
 
 
 @njit(cache=True)
@@ -678,12 +694,15 @@ def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used):
 
 
 @njit(cache=True)
-def _trace_chains(edges, is_bnd, pair, bdeg, junction, vadj_off, vadj_nbr, vadj_edge):
+def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_off, vadj_nbr,
+                  vadj_edge):
     """Chains: paths from junction to junction, then junction-free cycles.
 
     Deterministic: junctions by increasing vertex id, their boundary edges
     in edge-id order; a cycle starts at its lowest vertex. ``cedges[p]`` is
     the edge from position ``p`` to ``p + 1`` (-1 at a chain's last position).
+    The sides of a chain are those of its first edge: ``(-1, label)`` on the
+    mesh border, else the smallest and largest label of its faces.
     """
     ne = edges.shape[0]
     n = junction.shape[0]
@@ -706,8 +725,14 @@ def _trace_chains(edges, is_bnd, pair, bdeg, junction, vadj_off, vadj_nbr, vadj_
                 e = _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used)
                 if e < 0:
                     break
-                cpair[nc, 0] = pair[e, 0]
-                cpair[nc, 1] = pair[e, 1]
+                s0, s1 = e_off[e], e_off[e + 1]
+                lo = labels[e_faces[s0]]
+                hi = lo
+                for i in range(s0 + 1, s1):
+                    lo = min(lo, labels[e_faces[i]])
+                    hi = max(hi, labels[e_faces[i]])
+                cpair[nc, 0] = -1 if s1 - s0 == 1 else lo
+                cpair[nc, 1] = hi
                 cverts[pos] = v
                 pos += 1
                 cur = v
@@ -1176,11 +1201,27 @@ def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off
     """
     k = on_border.shape[0]
     small = np.zeros(k, dtype=np.bool_)
+    # A ball of radius `order` has at most `ball` vertices, and a region of
+    # F faces has at least 3F / (max valence) vertices: bigger regions are
+    # not small, without looking at them.
+    dmax = 1
+    for v in range(vadj_off.shape[0] - 1):
+        dmax = max(dmax, vadj_off[v + 1] - vadj_off[v])
+    ball = 1
+    shell = 1
+    for _ in range(order):
+        shell *= dmax
+        ball += shell
     for r in range(k):
+        if 3 * (reg_off[r + 1] - reg_off[r]) > ball * dmax:
+            continue
         if nb_off[r + 1] > nb_off[r]:
             small[r] = _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off,
                                  vadj_nbr, vmark, vdist, queue, rmark, stamp)
+    # A region whose neighbourhood changed this pass (it touched an absorbed
+    # region) waits for the next pass; the others see up-to-date neighbours.
     reg_dirty = np.zeros(k, dtype=np.bool_)
+    gone = np.zeros(k, dtype=np.bool_)
     changed = 0
     for r in range(k):
         if not small[r] or on_border[r] or reg_dirty[r]:
@@ -1193,11 +1234,9 @@ def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off
                 if not small[nb_ids[i]]:
                     s = nb_ids[i]
                     break
-        if s < 0:
+        if s < 0 or gone[s]:
             continue
         blocked = False
-        for i in range(nb_off[r], nb_off[r + 1]):
-            blocked = blocked or reg_dirty[nb_ids[i]]
         for i in range(reg_off[r], reg_off[r + 1]):
             for j in range(3):
                 blocked = blocked or dirty[faces[reg_faces[i], j]]
@@ -1208,6 +1247,7 @@ def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off
             labels[f] = s
             for j in range(3):
                 dirty[faces[f, j]] = True
+        gone[r] = True
         reg_dirty[r] = True
         for i in range(nb_off[r], nb_off[r + 1]):
             reg_dirty[nb_ids[i]] = True
@@ -1267,7 +1307,9 @@ def _trim_pass(vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, va
                     continue
                 stamp[0] += 1
                 bs = stamp[0]
-                nball = _ball(vv, order + 2, vadj_off, vadj_nbr, vmark, vdist, bs, queue)
+                _ball(vv, order, vadj_off, vadj_nbr, vmark, vdist, bs, queue)
+                big = False
+                nball = 0
                 nseg = 0
                 t = iv
                 done = False
@@ -1289,6 +1331,13 @@ def _trim_pass(vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, va
                         hit = _cos(vertices, vv, p1, w) <= cos_limit
                     if not hit:
                         continue
+                    if not big:
+                        # The larger ball holds the smaller one with the same
+                        # distances, so the walk goes on with the new stamp.
+                        stamp[0] += 1
+                        bs = stamp[0]
+                        nball = _ball(vv, order + 2, vadj_off, vadj_nbr, vmark, vdist, bs, queue)
+                        big = True
                     nd = t - iv
                     dv = np.empty(nd + 1, dtype=np.int64)
                     de = np.empty(nd, dtype=np.int64)
