@@ -404,3 +404,22 @@ def test_errors(plane):
         segment_vertices(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="fixed"):
         segment_vertices(np.eye(3), np.zeros(2, dtype=bool))
+
+
+@pytest.mark.parametrize("sections", [32, 64, 128])
+def test_cylinder_caps_are_not_noise(sections):
+    # Every vertex of a cap fan is within two edges of the rim, so the hop
+    # criterion alone would call the cap a noisy island; it has far more
+    # triangles than a noisy part and must stay.
+    import trimesh
+
+    from meshseg import segment
+
+    cyl = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=sections)
+    seg = segment(cyl.vertices, cyl.faces, lsc=False)
+    assert seg.stage_region_counts["region_merging"] == 3
+    assert seg.n_regions == 3
+    caps = np.abs(np.asarray(cyl.face_normals)[:, 2]) > 0.99
+    for region in range(3):
+        in_region = seg.labels == region
+        assert caps[in_region].all() or not caps[in_region].any()

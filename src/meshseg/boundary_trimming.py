@@ -24,9 +24,12 @@ segment-vertices, which the boundary network needs.
 Trimming repeats passes until a pass changes nothing (at most
 `MAX_PASSES`). Each pass recomputes the chains and then, in this order:
 
-1. **Small regions (D8, extended).** A region is *small* when all its
-   vertices lie within ``trim_order`` mesh edges of one of its boundary
-   vertices. A small region off the mesh border with a single neighbour
+1. **Small regions (D8, extended).** A region is *small* when it has at
+   most ``2 * trim_order**2`` triangles (a noisy part is "a few
+   triangles"; without this bound the hop criterion alone calls a coarse
+   fan, such as a 64-triangle cylinder cap whose every vertex is within two
+   edges of the rim, noise) and all its vertices lie within ``trim_order``
+   mesh edges of one of its boundary vertices. A small region off the mesh border with a single neighbour
    joins it (D8). Project extension: a small region with several
    neighbours joins the neighbour it shares the longest boundary with
    (ties: smaller id) among the neighbours that are not small themselves;
@@ -1212,8 +1215,14 @@ def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off
     for _ in range(order):
         shell *= dmax
         ball += shell
+    # A noisy part is a few triangles: at most 2 N^2 (18 for N = 3), a third
+    # of a regular N-ring. Without this bound a coarse fan (a cylinder's cap
+    # of 64 triangles, all within 2 edges of each rim vertex) would count
+    # as noise and vanish into the cylinder's side.
+    max_faces = 2 * order * order
     for r in range(k):
-        if 3 * (reg_off[r + 1] - reg_off[r]) > ball * dmax:
+        nf = reg_off[r + 1] - reg_off[r]
+        if nf > max_faces or 3 * nf > ball * dmax:
             continue
         if nb_off[r + 1] > nb_off[r]:
             small[r] = _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off,
