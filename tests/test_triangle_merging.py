@@ -135,3 +135,14 @@ def test_lsc_on_can_gain_regions_as_tri_angle_grows():
         np.testing.assert_array_equal(got, naive.triangle_merging(v, f, t, True, False))
         counts[t] = int(got.max()) + 1
     assert counts == {41.0: 3, 42.0: 4}
+
+
+def test_lsc_with_two_identical_normals_in_a_region():
+    # A strip of six faces; faces 2 and 3 are coplanar (identical normals).
+    # Faces 0 and 4 are 52.85 degrees apart, so with tri_angle=48 face 0 may
+    # not join the region {1, 2, 3, 4} (Eq. 1): the answer is [0 1 1 1 1 1].
+    # Moving one vertex by 1e-9 (normals no longer identical) gives it.
+    v, f = grid([[0.2, 0.0, 0.0, 0.2], [-0.2, 0.2, 0.2, -0.2]])
+    want = naive.triangle_merging(v, f, 48.0, True, False)
+    np.testing.assert_array_equal(want, [0, 1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(merge_triangles(v, f, tri_angle=48.0), want)
