@@ -1,0 +1,665 @@
+"""The ``meshseg`` command line: ``segment``, ``info``, ``demo``, ``evaluate``.
+
+Thin by design: each subcommand reads, calls the library, and writes. This
+is the only place where exceptions become messages: one line on stderr
+naming the file and the problem, exit status 2 for usage errors, 1 for
+input/output errors, 130 when interrupted, and a traceback only with
+``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import threading
+import time
+import traceback
+
+__all__ = ["main", "build_parser"]
+
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
+DEFAULT_FORMATS = ("seg", "ply", "json")
+_FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
+_STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
+_STAGE_TITLE = {
+    "triangle_merging": "triangle merging",
+    "region_merging": "region merging",
+    "boundary_trimming": "boundary trimming",
+}
+
+
+class CommandError(Exception):
+    """A user-facing failure: the message is printed as is, exit status 1."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        # one line instead of argparse's usage block plus message
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+# ----------------------------------------------------------------------------
+# argument types
+
+
+def _angle(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an angle in degrees, got {text!r}") from None
+    if not math.isfinite(value) or not 0.0 < value < 180.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 180) degrees, got {text}")
+    return value
+
+
+def _order(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _formats(text):
+    out = []
+    for name in text.lower().replace(" ", "").split(","):
+        if not name:
+            continue
+        if name in _FORMAT_ALIASES:
+            out.extend(_FORMAT_ALIASES[name])
+        elif name in FORMATS:
+            out.append(name)
+        else:
+            choices = ", ".join(FORMATS + tuple(_FORMAT_ALIASES))
+            raise argparse.ArgumentTypeError(f"unknown format {name!r} (choose from {choices})")
+    if not out:
+        raise argparse.ArgumentTypeError("give at least one format")
+    return out
+
+
+# ----------------------------------------------------------------------------
+# parser
+
+
+def build_parser():
+    """The argument parser of ``meshseg`` (subcommands with their handlers)."""
+    from . import __version__
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS,
+        help="show the full traceback when something fails",
+    )
+    parser = _Parser(
+        prog="meshseg",
+        description=(
+            "Segment triangle meshes into regions of similar surface normal "
+            "(Kim, Yun & Lee, ACCV 2002)."
+        ),
+        parents=[common],
+    )
+    parser.add_argument("--version", action="version", version=f"meshseg {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser(
+        "segment", parents=[common],
+        help="segment a mesh file and write labels, a coloured mesh and a report",
+        description=(
+            "Segment INPUT and write STEM.seg (one label per triangle), STEM.ply "
+            "(face colours per region) and STEM.json (report) into OUTDIR. "
+            "Existing files are kept unless --force is given."
+        ),
+    )
+    _add_segment_args(p)
+    p.set_defaults(handler=_cmd_segment)
+
+    p = sub.add_parser(
+        "info", parents=[common],
+        help="what meshseg sees in a mesh file (no segmentation)",
+        description=(
+            "Counts, welding, manifoldness, boundary edges, degenerate faces, "
+            "components, orientation and mean edge length of INPUT."
+        ),
+    )
+    p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf)")
+    p.add_argument("--json", action="store_true", help="print the numbers as JSON")
+    p.set_defaults(handler=_cmd_info)
+
+    p = sub.add_parser(
+        "demo", parents=[common],
+        help="segment the paper's noisy icosahedron and a bundled CAD part",
+        description=(
+            "Works offline: builds the paper's icosahedron (5,120 triangles, "
+            "Gaussian vertex noise X = 10 %% of the mean edge length, fixed seed), "
+            "segments it and the bundled featuretype.STL (MIT, trimesh) with the "
+            "default parameters, prints the regions per stage beside the paper's "
+            "and writes each model's outputs and per-stage meshes into OUTDIR."
+        ),
+    )
+    p.add_argument(
+        "-o", "--outdir", default="meshseg-demo",
+        help="directory for the outputs (default: ./meshseg-demo)",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+    p.set_defaults(handler=_cmd_demo)
+
+    p = sub.add_parser(
+        "evaluate", parents=[common],
+        help="score a labelling against ground-truth labellings (PSB measures)",
+        description=(
+            "Score LABELS (a .seg file for MESH) against one or more GROUNDTRUTH "
+            ".seg files with the Princeton Segmentation Benchmark measures, "
+            "averaged over the ground truths. Lower is better for every error."
+        ),
+    )
+    p.add_argument("mesh", metavar="MESH", help="mesh file the labels belong to")
+    p.add_argument("labels", metavar="LABELS", help=".seg file to score")
+    p.add_argument("ground_truths", metavar="GROUNDTRUTH", nargs="+", help="reference .seg file(s)")
+    p.add_argument("--json", action="store_true", help="print the scores as JSON")
+    p.set_defaults(handler=_cmd_evaluate)
+    return parser
+
+
+def _add_segment_args(p):
+    p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf); never modified")
+    p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
+    g = p.add_argument_group("stage 1: triangle merging (paper 3.1)")
+    g.add_argument(
+        "--tri-angle", type=_angle, default=20.0, metavar="DEG",
+        help="δTri: largest normal angle inside a stage-1 region, degrees in (0, 180) (default: 20)",
+    )
+    g.add_argument(
+        "--no-lsc", dest="lsc", action="store_false",
+        help="turn off LSC, the local shape constraint (Eq. 1); compare neighbours only "
+        "(Eq. 2), so smooth curved surfaces merge (default: LSC on)",
+    )
+    g = p.add_argument_group("stage 2: region merging (paper 3.2)")
+    x = g.add_mutually_exclusive_group()
+    x.add_argument(
+        "--region-angle", type=_angle, default=30.0, metavar="DEG",
+        help="δRgn: merge adjacent regions whose mean normals are within this, "
+        "degrees in (0, 180) (default: 30)",
+    )
+    x.add_argument(
+        "--no-region-merging", dest="region_angle", action="store_const", const=None,
+        help="skip stage 2",
+    )
+    g = p.add_argument_group("stage 3: boundary trimming (paper 3.3)")
+    x = g.add_mutually_exclusive_group()
+    x.add_argument(
+        "--trim-angle", type=_angle, default=15.0, metavar="DEG",
+        help="δB: straightness tolerance of region boundaries (Eq. 3, 4), "
+        "degrees in (0, 180); the paper uses 10-20 (default: 15)",
+    )
+    x.add_argument(
+        "--no-trimming", dest="trim_angle", action="store_const", const=None,
+        help="skip stage 3",
+    )
+    g.add_argument(
+        "--trim-order", type=_order, default=3, metavar="N",
+        help="N: noisy boundary parts are looked for within N mesh edges of a "
+        "segment-vertex, N >= 1 (default: 3)",
+    )
+    g = p.add_argument_group("input and output")
+    g.add_argument(
+        "--unoriented", action="store_true",
+        help="treat normals as lines (|cos|), for inconsistently wound meshes",
+    )
+    g.add_argument(
+        "--format", dest="formats", action="append", type=_formats, metavar="LIST",
+        help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
+        "group per region), glb, npz (labels of every stage), edges (boundary "
+        "polylines: edges.obj and edges.ply), or all (default: seg,ply,json)",
+    )
+    g.add_argument(
+        "--stages", action="store_true",
+        help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
+    )
+    g.add_argument("--force", action="store_true", help="overwrite existing output files")
+    g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
+
+
+# ----------------------------------------------------------------------------
+# entry point
+
+
+def main(argv=None):
+    """Run ``meshseg`` with `argv` (default ``sys.argv[1:]``); return the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    debug = getattr(args, "debug", False)
+    if getattr(args, "handler", None) is None:
+        parser.print_help(sys.stderr)
+        return 2
+    from .io import ReadError
+
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        _fail("interrupted", debug)
+        return 130
+    except (ReadError, CommandError) as exc:
+        _fail(str(exc), debug)
+        return 1
+    except OSError as exc:
+        where = exc.filename if exc.filename is not None else "output"
+        _fail(f"{where}: {exc.strerror or exc}", debug)
+        return 1
+    except Exception as exc:  # a bug: say so in one line, details with --debug
+        text = " ".join(str(exc).split())
+        _fail(
+            f"internal error: {type(exc).__name__}: {text} (rerun with --debug for the traceback)",
+            debug,
+        )
+        return 1
+
+
+def _fail(message, debug):
+    if debug:
+        traceback.print_exc(file=sys.stderr)
+    print(f"meshseg: error: {message}", file=sys.stderr)
+
+
+# ----------------------------------------------------------------------------
+# progress display
+
+
+class _Status:
+    """A one-line status on stderr, redrawn by a thread; silent when disabled."""
+
+    _SPIN = "|/-\\"
+
+    def __init__(self, enabled):
+        self.enabled = bool(enabled)
+        self._text = ""
+        self._t0 = time.perf_counter()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = None
+
+    def set(self, text):
+        if not self.enabled:
+            return
+        with self._lock:
+            self._text = text
+            self._t0 = time.perf_counter()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, daemon=True)
+            self._thread.start()
+        self._draw(0)
+
+    def note(self, line):
+        """Print a permanent line above the status line."""
+        if not self.enabled:
+            return
+        with self._lock:
+            sys.stderr.write(f"\r\x1b[K{line}\n")
+            sys.stderr.flush()
+
+    def close(self):
+        if not self.enabled:
+            return
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        sys.stderr.write("\r\x1b[K")
+        sys.stderr.flush()
+
+    def _run(self):
+        i = 0
+        while not self._stop.wait(0.1):
+            i += 1
+            self._draw(i)
+
+    def _draw(self, i):
+        with self._lock:
+            dt = time.perf_counter() - self._t0
+            sys.stderr.write(f"\r\x1b[K{self._SPIN[i % 4]} {self._text} {dt:.1f} s")
+            sys.stderr.flush()
+
+
+def _progress_enabled(args):
+    if getattr(args, "quiet", False):
+        return False
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+# ----------------------------------------------------------------------------
+# segment
+
+
+def _cmd_segment(args):
+    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
+    params = {
+        "tri_angle": args.tri_angle,
+        "lsc": args.lsc,
+        "region_angle": args.region_angle,
+        "trim_angle": args.trim_angle,
+        "trim_order": args.trim_order,
+        "unoriented": args.unoriented,
+    }
+    status = _Status(_progress_enabled(args))
+    t0 = time.perf_counter()
+    try:
+        from .io import read_mesh
+
+        status.set(f"reading {args.input}")
+        mesh = read_mesh(args.input)
+        stem = _stem(args.input)
+        outdir = _prepare_outdir(args.outdir)
+        stages = _stages_that_run(params) if args.stages else ()
+        targets = _targets(outdir, stem, formats, stages)
+        _check_targets(targets, [args.input], args.force)
+        seg, stats = _segment_mesh(mesh, params, status)
+        written = _write_all(targets, mesh, seg, stats, status)
+    finally:
+        status.close()
+    seconds = time.perf_counter() - t0
+    print(_summary(args.input, seg, seconds, written, outdir))
+    return 0
+
+
+def _segment_mesh(mesh, params, status):
+    from .pipeline import segment
+    from .stats import mesh_statistics
+
+    m = mesh.n_faces
+    status.set(f"segmenting {m:,} triangles (stages 1-3; the first run compiles the kernels)")
+    seg = segment(mesh.vertices, mesh.faces, **params)
+    for name, sec in seg.stage_seconds.items():
+        rate = f"{m / sec:,.0f} triangles/s" if sec > 0 else "-"
+        status.note(
+            f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}: "
+            f"{seg.stage_region_counts[name]:,} regions in {sec:.2f} s ({rate})"
+        )
+    status.set("input statistics")
+    stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces))
+    return seg, stats
+
+
+def _input_stats(mesh, stats):
+    out = {
+        "path": mesh.path,
+        "stored_vertices": mesh.n_stored_vertices,
+        "welded": mesh.n_welded,
+        "unreferenced_vertices": mesh.n_unreferenced,
+        "source_faces": mesh.n_source_faces,
+        "parts": mesh.n_parts,
+    }
+    out.update(stats)
+    return out
+
+
+def _stages_that_run(params):
+    names = ["triangle_merging"]
+    if params["region_angle"] is not None:
+        names.append("region_merging")
+    if params["trim_angle"] is not None:
+        names.append("boundary_trimming")
+    return tuple(names)
+
+
+def _stem(path):
+    return os.path.splitext(os.path.basename(os.fspath(path)))[0] or "mesh"
+
+
+def _dedupe(items):
+    seen = []
+    for x in items:
+        if x not in seen:
+            seen.append(x)
+    return seen
+
+
+def _prepare_outdir(outdir):
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise CommandError(f"{outdir}: output directory is an existing file")
+    try:
+        os.makedirs(outdir, exist_ok=True)
+    except OSError as exc:
+        raise CommandError(f"{outdir}: cannot create output directory ({exc.strerror or exc})") from None
+    if not os.access(outdir, os.W_OK | os.X_OK):
+        raise CommandError(f"{outdir}: output directory is not writable")
+    return outdir
+
+
+def _targets(outdir, stem, formats, stages):
+    """(path, stage or None) for every file to write, in writing order."""
+    out = [(os.path.join(outdir, f"{stem}.{fmt}"), None) for fmt in formats]
+    for name in stages:
+        n = _STAGE_NUMBER[name]
+        for fmt in ("seg", "ply"):
+            out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
+    return out
+
+
+def _check_targets(targets, inputs, force):
+    """Refuse before writing anything: never an input, never an existing file without force."""
+    real_inputs = {os.path.realpath(p) for p in inputs}
+    existing = []
+    for path, _ in targets:
+        real = os.path.realpath(path)
+        if real in real_inputs or any(
+            os.path.exists(path) and os.path.exists(p) and os.path.samefile(path, p) for p in inputs
+        ):
+            raise CommandError(
+                f"{path}: output would overwrite the input file; choose another --outdir"
+            )
+        if os.path.isdir(path):
+            raise CommandError(f"{path}: output name is an existing directory")
+        if os.path.exists(path):
+            existing.append(path)
+    if existing and not force:
+        if len(existing) == 1:
+            raise CommandError(f"{existing[0]}: already exists (use --force to overwrite)")
+        raise CommandError(
+            f"{existing[0]}: already exists, and {len(existing) - 1} more of the "
+            f"{len(targets)} output files (use --force to overwrite)"
+        )
+
+
+def _write_all(targets, mesh, seg, stats, status):
+    from .export import write_segmentation
+
+    written = []
+    for path, stage in targets:
+        status.set(f"writing {path}")
+        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats)
+        written.append(path)
+    return written
+
+
+def _summary(label, seg, seconds, written, outdir):
+    counts = ", ".join(
+        f"stage {_STAGE_NUMBER[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
+    )
+    names = ", ".join(os.path.basename(p) for p in written)
+    where = os.path.normpath(outdir)
+    return (
+        f"{label}: {seg.n_regions:,} regions ({counts}) from {seg.n_faces:,} triangles "
+        f"in {seconds:.2f} s; wrote {len(written)} files to {where}{os.sep}: {names}"
+    )
+
+
+# ----------------------------------------------------------------------------
+# info
+
+
+def _cmd_info(args):
+    from .io import read_mesh
+    from .stats import mesh_statistics
+
+    mesh = read_mesh(args.input)
+    stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces))
+    if args.json:
+        print(json.dumps(_json_safe(stats), indent=1))
+        return 0
+    s = stats
+    yes = lambda b: "yes" if b else "no"  # noqa: E731
+    rows = [
+        ("file", s["path"]),
+        ("parts", f"{s['parts']:,}"),
+        ("vertices stored", f"{s['stored_vertices']:,}"),
+        ("vertices after welding", f"{s['vertices']:,} ({s['welded']:,} coincident merged, "
+         f"{s['unreferenced_vertices']:,} unused dropped)"),
+        ("faces in file", f"{s['source_faces']:,}"),
+        ("triangles", f"{s['triangles']:,}"),
+        ("edges", f"{s['edges']:,}"),
+        ("boundary edges", f"{s['boundary_edges']:,}"),
+        ("non-manifold edges", f"{s['non_manifold_edges']:,}"),
+        ("watertight", yes(s["watertight"])),
+        ("degenerate faces", f"{s['degenerate_faces']:,}"),
+        ("components", f"{s['components']:,} (sharing a vertex); {s['edge_components']:,} (sharing an edge)"),
+        ("consistently oriented", f"{yes(s['consistently_oriented'])} "
+         f"({s['inconsistent_edges']:,} edges wound the same way by both faces)"),
+        ("mean edge length", f"{s['mean_edge_length']:.6g}"),
+        ("bounding box", f"{_vec(s['bbox_min'])} to {_vec(s['bbox_max'])}"),
+        ("surface area", f"{s['surface_area']:.6g}"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    return 0
+
+
+def _vec(x):
+    return "(" + ", ".join(f"{c:.4g}" for c in x) + ")"
+
+
+def _json_safe(x):
+    from .export import _plain
+
+    return _plain(x)
+
+
+# ----------------------------------------------------------------------------
+# demo
+
+
+def _cmd_demo(args):
+    from . import demo
+    from .io import read_mesh
+    from .stats import mesh_statistics
+
+    status = _Status(_progress_enabled(args))
+    t0 = time.perf_counter()
+    params = {
+        "tri_angle": 20.0, "lsc": True, "region_angle": 30.0,
+        "trim_angle": 15.0, "trim_order": 3, "unoriented": False,
+    }
+    stages = _stages_that_run(params)
+    try:
+        outdir = _prepare_outdir(args.outdir)
+        status.set("building the noisy icosahedron")
+        v, f = demo.noisy_icosahedron()
+        cad = read_mesh(demo.bundled_model_path())
+        models = [
+            ("icosahedron_x10", "noisy icosahedron, X = 10", v, f, None),
+            ("featuretype", "featuretype.STL (CAD, MIT)", cad.vertices, cad.faces, cad),
+        ]
+        targets = {
+            key: _targets(outdir, key, DEFAULT_FORMATS, stages) for key, *_ in models
+        }
+        _check_targets([t for ts in targets.values() for t in ts], [], args.force)
+        rows, written = [], []
+        for key, title, vv, ff, mesh in models:
+            status.set(f"segmenting {title}: {ff.shape[0]:,} triangles")
+            from .pipeline import segment
+
+            seg = segment(vv, ff, **params)
+            stats = mesh_statistics(vv, ff)
+            if mesh is not None:
+                stats = _input_stats(mesh, stats)
+            else:
+                stats = {"path": None, "generator": "meshseg.demo.noisy_icosahedron()", **stats}
+            for path, stage in targets[key]:
+                status.set(f"writing {path}")
+                from .export import write_segmentation
+
+                write_segmentation(path, vv, ff, seg, stage=stage, mesh_stats=stats)
+                written.append(path)
+            rows.append((title, ff.shape[0], seg, sum(seg.stage_seconds.values())))
+    finally:
+        status.close()
+    print(_demo_table(rows, demo.PAPER_ICOSAHEDRON_COUNTS))
+    print()
+    print(
+        f"demo: segmented {len(rows)} models in {time.perf_counter() - t0:.2f} s; "
+        f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
+        "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
+    )
+    return 0
+
+
+def _demo_table(rows, paper):
+    head = ("model", "triangles", "stage 1", "stage 2", "stage 3", "seconds")
+    lines = []
+    for title, m, seg, sec in rows:
+        c = seg.stage_region_counts
+        lines.append((title, f"{m:,}", *(f"{c.get(k, 0):,}" for k in _STAGE_NUMBER), f"{sec:.2f}"))
+        if title.startswith("noisy icosahedron"):
+            lines.append(("  paper (Kim, Yun & Lee 2002)", f"{m:,}", *(f"{paper[k]:,}" for k in _STAGE_NUMBER), ""))
+    widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
+
+    def fmt(r):
+        return "  ".join(
+            r[i].ljust(widths[i]) if i == 0 else r[i].rjust(widths[i]) for i in range(len(r))
+        ).rstrip()
+
+    title = "regions after each stage (1 triangle merging, 2 region merging, 3 boundary trimming)"
+    return "\n".join([title, fmt(head), *(fmt(r) for r in lines)])
+
+
+# ----------------------------------------------------------------------------
+# evaluate
+
+
+_MEASURES = (
+    ("cut_discrepancy", "cut discrepancy"),
+    ("hamming", "Hamming distance"),
+    ("hamming_rm", "  missing rate (Rm)"),
+    ("hamming_rf", "  false alarm rate (Rf)"),
+    ("rand_index_error", "Rand index error (1 - RI)"),
+    ("gce", "global consistency error"),
+    ("lce", "local consistency error"),
+)
+
+
+def _cmd_evaluate(args):
+    from .io import read_labels, read_mesh
+    from .metrics import evaluate
+
+    mesh = read_mesh(args.mesh)
+    labels = read_labels(args.labels, n_faces=mesh.n_faces)
+    truths = [read_labels(p, n_faces=mesh.n_faces) for p in args.ground_truths]
+    for path, lab in [(args.labels, labels)] + list(zip(args.ground_truths, truths)):
+        if lab.size and lab.min() < 0:
+            raise CommandError(f"{path}: labels must be >= 0, got {int(lab.min())}")
+    scores = evaluate(mesh.vertices, mesh.faces, labels, truths)
+    if args.json:
+        print(json.dumps(_json_safe(scores), indent=1))
+        return 0
+    rows = [("measure", "value")]
+    for key, title in _MEASURES:
+        value = scores[key]
+        rows.append((title, "undefined" if not math.isfinite(value) else f"{value:.4f}"))
+    rows.append(("regions in LABELS", f"{scores['n_regions']:,}"))
+    rows.append((
+        "regions in ground truth",
+        f"{scores['n_regions_ground_truth']:.4g} (mean over {scores['n_ground_truths']})",
+    ))
+    width = max(len(r[0]) for r in rows)
+    print(f"{args.labels} against {len(truths)} ground truth(s), {mesh.n_faces:,} triangles")
+    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    return 0
