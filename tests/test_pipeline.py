@@ -175,7 +175,10 @@ def test_permuting_faces_and_vertices_permutes_labels(mesh, tri_angle, lsc, unor
         r2 = b.labels[inv[np.flatnonzero(a.labels == r)[0]]]
         assert a.region_face_counts[r] == b.region_face_counts[r2]
         np.testing.assert_allclose(a.region_areas[r], b.region_areas[r2], rtol=1e-12)
-        np.testing.assert_allclose(a.region_normals[r], b.region_normals[r2], atol=1e-12)
+        n1, n2 = a.region_normals[r], b.region_normals[r2]
+        if unoriented and n1 @ n2 < 0:
+            n2 = -n2  # a line: its sign is set by an area vote that can tie (closed pieces)
+        np.testing.assert_allclose(n1, n2, atol=1e-12)
 
 
 @PROPERTY
