@@ -29,7 +29,7 @@ from conftest import (
     subdivided_box,
     tet,
 )
-from hypothesis import given
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from meshseg import read_labels, read_mesh, segment
@@ -58,8 +58,9 @@ def check_segmentation(seg, vertices, faces):
         assert seg.stage_seconds[name] >= 0.0
     last = list(seg.stage_labels)[-1]
     np.testing.assert_array_equal(labels, seg.stage_labels[last])
-    counts = list(seg.stage_region_counts.values())
-    assert counts == sorted(counts, reverse=True)  # stage 2 never adds regions
+    counts = seg.stage_region_counts
+    if "region_merging" in counts:  # stage 2 never adds regions (stage 3 may split one)
+        assert counts["region_merging"] <= counts["triangle_merging"]
     k = seg.n_regions
     normals, areas, degenerate = face_geometry(vertices, faces)
     np.testing.assert_array_equal(seg.degenerate, degenerate)
@@ -510,3 +511,17 @@ def test_at_region_angle_errors():
         seg.at_region_angle("30")
     with pytest.raises(ValueError, match="region_angle=None"):
         run(V, F, region_angle=None).at_region_angle(30.0)
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_meshes(), angles, st.booleans(), st.booleans(), st.floats(5.0, 30.0), st.integers(1, 4))
+def test_invariants_with_trimming(mesh, tri_angle, lsc, unoriented, trim_angle, trim_order):
+    # The whole pipeline: stage 3 keeps every face labelled, first-appearance
+    # numbering and edge-connected regions.
+    v, f = mesh
+    seg = segment(v, f, tri_angle=tri_angle, lsc=lsc, unoriented=unoriented, trim_angle=trim_angle, trim_order=trim_order)
+    assert list(seg.stage_labels) == ["triangle_merging", "region_merging", "boundary_trimming"]
+    check_segmentation(seg, v, f)
+    seg2 = seg.at_region_angle(20.0)
+    direct = segment(v, f, tri_angle=tri_angle, lsc=lsc, unoriented=unoriented, region_angle=20.0, trim_angle=trim_angle, trim_order=trim_order)
+    np.testing.assert_array_equal(seg2.labels, direct.labels)
