@@ -376,7 +376,7 @@ def _segment_mesh(mesh, params, status):
     from .stats import mesh_statistics
 
     m = mesh.n_faces
-    status.set(f"segmenting {m:,} triangles (stages 1-3; the first run compiles the kernels)")
+    status.set(f"segmenting {m:,} triangles (stages 1-3; the first run after installing compiles the kernels)")
     seg = segment(mesh.vertices, mesh.faces, **params)
     for name, sec in seg.stage_seconds.items():
         rate = f"{m / sec:,.0f} triangles/s" if sec > 0 else "-"
@@ -385,7 +385,10 @@ def _segment_mesh(mesh, params, status):
             f"{seg.stage_region_counts[name]:,} regions in {sec:.2f} s ({rate})"
         )
     status.set("input statistics")
-    stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces))
+    # reuse the adjacency segment() built (same faces) instead of rebuilding it
+    ctx = getattr(seg, "_context", None)
+    topo = getattr(ctx, "topology", None)
+    stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces, topology=topo))
     return seg, stats
 
 
@@ -593,6 +596,7 @@ def _cmd_demo(args):
     finally:
         status.close()
     print(_demo_table(rows, demo.PAPER_ICOSAHEDRON_COUNTS))
+    print("(seconds: all three stages; the first run after installing also compiles the kernels, once)")
     print()
     print(
         f"demo: segmented {len(rows)} models in {time.perf_counter() - t0:.2f} s; "
