@@ -492,7 +492,8 @@ def _summary(label, seg, seconds, written, outdir):
     where = os.path.normpath(outdir)
     return (
         f"{label}: {seg.n_regions:,} regions ({counts}) from {seg.n_faces:,} triangles "
-        f"in {seconds:.2f} s; wrote {len(written)} files to {where}{os.sep}: {names}"
+        f"in {seconds:.2f} s; wrote {len(written)} file{'' if len(written) == 1 else 's'} "
+        f"to {where}{os.sep}: {names}"
     )
 
 
