@@ -120,7 +120,8 @@ def region_merging(labels, faces, normals, areas, flip, unoriented, region_angle
             return out
         d, a, b = -best[0], best[1], best[2]
         out.append((a, b, d))
-        s = -1.0 if (unoriented and S[a] @ S[b] < 0) else 1.0
+        sab = S[a, 0] * S[b, 0] + S[a, 1] * S[b, 1] + S[a, 2] * S[b, 2]
+        s = -1.0 if (unoriented and sab < 0) else 1.0
         S[a] = S[a] + s * S[b]
         A[a] += A[b]
         alive.discard(b)

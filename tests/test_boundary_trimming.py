@@ -423,3 +423,22 @@ def test_cylinder_caps_are_not_noise(sections):
     for region in range(3):
         in_region = seg.labels == region
         assert caps[in_region].all() or not caps[in_region].any()
+
+
+@pytest.mark.parametrize("stem", ["0-0-1-2-4-23", "1-7-11-11-14-23", "2-7-10-10-14-23"])
+def test_clean_cad_patches_are_kept(stem):
+    # Coarse CAD tessellations: every patch is within N edges of its own
+    # boundary, yet none of them is noise. Trimming the true partition
+    # changes nothing, and the whole pipeline recovers it.
+    from pathlib import Path
+
+    from meshseg import read_labels, read_mesh, segment
+
+    data = Path(__file__).parent / "data"
+    mesh = read_mesh(data / f"{stem}.off")
+    truth = relabel_first_appearance(read_labels(data / f"{stem}.patch.seg"))
+    got = trim_boundaries(mesh.vertices, mesh.faces, truth)
+    np.testing.assert_array_equal(got, truth)
+    for lsc in (True, False):
+        seg = segment(mesh.vertices, mesh.faces, lsc=lsc, region_angle=20.0)
+        np.testing.assert_array_equal(seg.labels, truth)

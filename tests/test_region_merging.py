@@ -38,29 +38,11 @@ def stage1(v, f, tri_angle, lsc, unoriented):
     return seg, normals, areas, flip, topo
 
 
-def comparable(ref):
-    """The prefix of a naive run up to its first merge of orthogonal regions.
-
-    `naive.region_merging` decides the unoriented flip with numpy's
-    ``S[a] @ S[b] < 0``, which can round differently from the term-by-term
-    dot that the kernel (and the documented convention) uses; the two differ
-    only when that dot is ~0, i.e. two regions 90 degrees apart merge
-    (region_angle >= 90). Past such a merge the sums may legitimately differ.
-    """
-    for i, (*_, d) in enumerate(ref):
-        if abs(d) < 1e-9:
-            return i + 1
-    return len(ref)
-
-
 def assert_same_run(hierarchy, ref):
-    n = comparable(ref)
-    got = [(int(a), int(b)) for a, b in hierarchy.merges[:n]]
-    assert got == [(a, b) for a, b, _ in ref[:n]]
-    if n == len(ref):
-        assert hierarchy.merges.shape[0] == n
+    got = [(int(a), int(b)) for a, b in hierarchy.merges]
+    assert got == [(a, b) for a, b, _ in ref]
     # The dots too, to the last bit: the order is exactly greedy (D6).
-    np.testing.assert_array_equal(hierarchy.merge_dots[:n], np.array([d for *_, d in ref[:n]], dtype=np.float64))
+    np.testing.assert_array_equal(hierarchy.merge_dots, np.array([d for *_, d in ref], dtype=np.float64))
 
 
 @PROPERTY
@@ -75,8 +57,6 @@ def test_merge_sequence_equals_naive(mesh, tri_angle, lsc, unoriented, threshold
     assert_same_run(h, ref)
     # Every threshold: the hierarchy's prefix equals a fresh naive run to t.
     for t in thresholds + [30.0]:
-        if t >= 89.0 and comparable(ref) < len(ref):
-            continue
         ref_t = naive.region_merging(base, f, normals, areas, flip, unoriented, region_angle=t)
         assert h.n_merges_at(t) == len(ref_t)
         want = relabel_first_appearance(replay(base, ref_t))

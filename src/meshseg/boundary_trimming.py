@@ -32,8 +32,14 @@ Trimming repeats passes until a pass changes nothing (at most
    mesh edges of one of its boundary vertices. A small region off the mesh border with a single neighbour
    joins it (D8). Project extension: a small region with several
    neighbours joins the neighbour it shares the longest boundary with
-   (ties: smaller id) among the neighbours that are not small themselves;
-   if all are small it stays. Reason: after stage 2 on the noisy box and
+   (ties: smaller id) among the neighbours that are not small themselves
+   and are *rough* (their own adjacent triangles are on average at least
+   ``ROUGH_ANGLE`` = 1 degree apart, i.e. a noisy surface); if there is no
+   such neighbour it stays. The roughness condition keeps clean CAD parts
+   exact: on a coarse CAD tessellation every small patch is within N edges
+   of its boundary, and without it the rule absorbed all 28 patches of the
+   MFCAD part 1-7-11-11-14-23 into one region; next to a plane (0 degrees)
+   a small region is never taken for noise by this rule. Reason: after stage 2 on the noisy box and
    icosahedron, most leftover regions are 1-5 triangles sitting on a
    crease or at a corner where 3-5 true faces meet, or pairs of tiny
    regions forming one island; their boundaries are too jagged for Eq. 4
@@ -91,6 +97,7 @@ from numba import njit
 
 from meshseg._validate import check_angle, check_labels, check_mesh, check_positive_int
 from meshseg.adjacency import build_topology
+from meshseg.geometry import face_geometry, pair_dots
 from meshseg.labels import split_connected
 
 __all__ = [
@@ -402,6 +409,10 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     work = _Work(n, f.shape[0], topo.edges.shape[0])
     cos_limit = -math.cos(math.radians(angle))
     edge_len = np.linalg.norm(v[topo.edges[:, 0]] - v[topo.edges[:, 1]], axis=1)
+    normals, _, degenerate = face_geometry(v, f)
+    fp = topo.face_pairs
+    pair_angle = np.degrees(np.arccos(np.clip(pair_dots(normals, fp), -1.0, 1.0)))
+    pair_angle[degenerate[fp[:, 0]] | degenerate[fp[:, 1]]] = np.nan
     for _ in range(MAX_PASSES):
         coff, cverts, cedges, cpair, seg, junction, partner = _chains_of(
             v, lab, topo, vadj, angle, border_fixed=True
@@ -412,8 +423,9 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         on_boundary[cverts] = True
         reg_off, reg_faces = _group_faces(lab, k)
         work.dirty[:] = False
+        rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
         changed = _trim_pass(
-            v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
+            rough, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
             vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, junction,
             partner, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
             work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
@@ -427,6 +439,25 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
 # ----------------------------------------------------------------------------
 # Python-side helpers
 # ----------------------------------------------------------------------------
+
+ROUGH_ANGLE = 1.0
+
+
+def _rough_regions(labels, face_pairs, pair_angle, k):
+    """(k,) bool: regions whose mean dihedral angle between adjacent own triangles
+    is at least `ROUGH_ANGLE` degrees, i.e. regions of a noisy surface.
+
+    A clean CAD patch (a plane: 0 degrees) is never rough, so small CAD
+    features next to it are never taken for noise by the several-neighbours
+    rule of `_absorb_small`.
+    """
+    inner = (labels[face_pairs[:, 0]] == labels[face_pairs[:, 1]]) & ~np.isnan(pair_angle)
+    lab = labels[face_pairs[inner, 0]]
+    total = np.bincount(lab, weights=pair_angle[inner], minlength=k)
+    count = np.bincount(lab, minlength=k)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(count > 0, total / np.maximum(count, 1), 0.0)
+    return mean >= ROUGH_ANGLE
 
 
 class _Work:
@@ -1193,7 +1224,7 @@ def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_n
 
 
 @njit(cache=True)
-def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
+def _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
                   order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp):
     """Small regions join a neighbour (D8, extended). Returns the number absorbed.
 
@@ -1240,7 +1271,7 @@ def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off
             s = nb_ids[nb_off[r]]
         else:
             for i in range(nb_off[r], nb_off[r + 1]):
-                if not small[nb_ids[i]]:
+                if not small[nb_ids[i]] and rough[nb_ids[i]]:
                     s = nb_ids[i]
                     break
         if s < 0 or gone[s]:
@@ -1265,12 +1296,12 @@ def _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off
 
 
 @njit(cache=True)
-def _trim_pass(vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
+def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
                vadj_edge, coff, cverts, cedges, cpair, seg, junction, partner, nb_off,
                nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty,
                vmark, vdist, vloc, queue, rmark, fmark, fvis, emark, stamp):
     """One trimming pass: small regions, then noisy parts. Returns the number of changes."""
-    changed = _absorb_small(faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
+    changed = _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
                             reg_faces, order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue,
                             rmark, stamp)
     nc = cpair.shape[0]

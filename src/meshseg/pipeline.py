@@ -258,7 +258,7 @@ def segment(
     hierarchy = None
     if region_angle is not None:
         t0 = time.perf_counter()
-        hierarchy = region_merging_kernel(labels, topo.face_pairs, normals, areas, flip, unoriented)
+        hierarchy = region_merging_kernel(labels.copy(), topo.face_pairs, normals, areas, flip, unoriented)
         labels = hierarchy.labels_at(region_angle)
         stage_labels["region_merging"] = labels
         seconds["region_merging"] = time.perf_counter() - t0
@@ -287,7 +287,10 @@ def _trim(ctx, labels, trim_angle, trim_order):
 
 
 def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
-    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    # Every array the result exposes is its own copy: editing one (they are
+    # writeable) must not change another or what `at_region_angle` replays.
+    labels = np.array(labels, dtype=np.int64)
+    stage_labels = {k: np.array(v, dtype=np.int64) for k, v in stage_labels.items()}
     stats = region_statistics(ctx.normals, ctx.areas, ctx.degenerate, labels, unoriented=ctx.unoriented)
     return Segmentation(
         labels=labels,
