@@ -1,0 +1,184 @@
+"""Speed and memory of meshseg stages 1+2 against trimesh's adjacency.
+
+For each mesh, in one run on the same machine: the seconds of
+``meshseg.segment(..., trim_angle=None)`` (stages 1 and 2 from arrays,
+normals and adjacency included) beside trimesh's ``face_adjacency`` +
+``face_adjacency_angles`` on a fresh ``Trimesh`` of the same arrays, their
+ratio, and the peak memory ``segment`` allocates above its input arrays
+(numba's allocations bypass ``tracemalloc``, so the peak is read from the
+kernel: each mesh runs in a fresh process, which after building the mesh
+and compiling resets its high-water mark through ``/proc/self/clear_refs``
+and reports ``VmHWM - VmRSS`` around one ``segment`` call).
+
+Run: ``python benchmarks/bench_engine.py [--repeat 3] [--trim]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def noisy(mesh, x, seed):
+    """Isotropic Gaussian vertex noise, sigma = x/100 of the mean edge length."""
+    v = np.array(mesh.vertices, dtype=np.float64)
+    e = mesh.edges_unique
+    mean_edge = float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
+    rng = np.random.default_rng(seed)
+    return v + rng.normal(scale=x / 100.0 * mean_edge, size=v.shape), np.array(mesh.faces, dtype=np.int64)
+
+
+def make(name):
+    import trimesh
+
+    if name.startswith("icosphere"):
+        sub = int(name[len("icosphere") :])
+        return noisy(trimesh.creation.icosphere(subdivisions=sub), 5.0, 0)
+    if name == "box400k":
+        return _box_about(400_000)
+    raise ValueError(name)
+
+
+def _box_about(target):
+    """A unit box with each side an n x n grid of 2 n^2 triangles, 12 n^2 total."""
+    import trimesh
+
+    n = int(round((target / 12) ** 0.5))
+    grid = np.linspace(-0.5, 0.5, n + 1)
+    verts, faces = [], []
+    off = 0
+    for axis in range(3):
+        for side in (-0.5, 0.5):
+            u, w = np.meshgrid(grid, grid, indexing="ij")
+            p = np.zeros((n + 1, n + 1, 3))
+            others = [a for a in range(3) if a != axis]
+            p[..., axis] = side
+            p[..., others[0]] = u
+            p[..., others[1]] = w
+            idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1) + off
+            a = idx[:-1, :-1].ravel()
+            b = idx[1:, :-1].ravel()
+            c = idx[1:, 1:].ravel()
+            d = idx[:-1, 1:].ravel()
+            t = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+            # Outward winding: flip where the grid's normal points inwards.
+            nrm = np.cross(p.reshape(-1, 3)[t[0, 1] - off] - p.reshape(-1, 3)[t[0, 0] - off],
+                           p.reshape(-1, 3)[t[0, 2] - off] - p.reshape(-1, 3)[t[0, 0] - off])
+            if nrm[axis] * side < 0:
+                t = t[:, ::-1]
+            verts.append(p.reshape(-1, 3))
+            faces.append(t)
+            off += (n + 1) ** 2
+    mesh = trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
+    mesh.merge_vertices()
+    return noisy(mesh, 5.0, 0)
+
+
+def run_one(name, repeat, trim):
+    import trimesh
+
+    import meshseg
+
+    v, f = make(name)
+    kw = {} if trim else {"trim_angle": None}
+    # Warm-up on a small mesh compiles (or loads) every kernel.
+    t0 = time.perf_counter()
+    meshseg.segment(*_small(), **kw)
+    compile_s = time.perf_counter() - t0
+    peak = _peak_bytes(lambda: meshseg.segment(v, f, **kw))
+    ms, tm = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        seg = meshseg.segment(v, f, **kw)
+        ms.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        mesh = trimesh.Trimesh(v, f, process=False)
+        mesh.face_adjacency
+        mesh.face_adjacency_angles
+        tm.append(time.perf_counter() - t0)
+        del mesh
+    return {
+        "mesh": name,
+        "faces": int(f.shape[0]),
+        "meshseg_s": min(ms),
+        "trimesh_s": min(tm),
+        "ratio": min(ms) / min(tm),
+        "stage_s": dict(seg.stage_seconds),
+        "regions": dict(seg.stage_region_counts),
+        "peak_bytes_per_face": peak / f.shape[0],
+        "first_call_s": compile_s,
+    }
+
+
+def _status_kb(field):
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise RuntimeError(f"no {field} in /proc/self/status")
+
+
+def _peak_bytes(fn):
+    """Peak resident memory `fn` adds above what the process holds before it."""
+    import gc
+
+    gc.collect()
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")  # reset VmHWM to the current VmRSS
+    base = _status_kb("VmRSS")
+    result = fn()
+    peak = _status_kb("VmHWM")
+    del result
+    return (peak - base) * 1024
+
+
+def _small():
+    import trimesh
+
+    return noisy(trimesh.creation.icosphere(subdivisions=2), 5.0, 1)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--trim", action="store_true", help="include stage 3 in the meshseg time")
+    ap.add_argument("--meshes", nargs="*", default=["icosphere6", "icosphere7", "icosphere8", "box400k"])
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        print(json.dumps(run_one(args.one, args.repeat, args.trim)))
+        return 0
+    rows = []
+    for name in args.meshes:
+        cmd = [sys.executable, __file__, "--one", name, "--repeat", str(args.repeat)]
+        if args.trim:
+            cmd.append("--trim")
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        rows.append(json.loads(out.strip().splitlines()[-1]))
+    print(f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, Python {platform.python_version()}")
+    print("| mesh | faces | stage 1 s | stage 2 s | meshseg s | trimesh adj+angles s | ratio | stage 1 / 2 regions | peak B/face | first call s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        st = r["stage_s"]
+        reg = r["regions"]
+        print(
+            f"| {r['mesh']} | {r['faces']:,} | {st.get('triangle_merging', 0):.3f} | {st.get('region_merging', 0):.3f} | "
+            f"{r['meshseg_s']:.3f} | {r['trimesh_s']:.3f} | {r['ratio']:.2f} | "
+            f"{reg.get('triangle_merging')} / {reg.get('region_merging')} | {r['peak_bytes_per_face']:.0f} | {r['first_call_s']:.2f} |"
+        )
+    per_face = {r["mesh"]: r["meshseg_s"] / r["faces"] for r in rows}
+    if "icosphere6" in per_face and "icosphere8" in per_face:
+        print(f"\ntime per face, 1.31M vs 82k: {per_face['icosphere8'] / per_face['icosphere6']:.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
