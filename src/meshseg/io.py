@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import io as _stdio
 import json
+import math
 import os
 import re
 import tempfile
@@ -215,31 +216,51 @@ def _weld_roots(v, tolerance):
             f"`tolerance` {tol!r} is too small for coordinates spanning "
             f"{float(np.ptp(v, axis=0).max())!r}"
         )
-    cells = np.empty((8, n), dtype=np.int64)
-    for g in range(8):
-        offset = 0.5 * np.array([(g >> 0) & 1, (g >> 1) & 1, (g >> 2) & 1], dtype=np.float64)
-        key = np.floor(scaled + offset).astype(np.int64)
-        _, inverse = np.unique(key, axis=0, return_inverse=True)
-        cells[g] = inverse.reshape(-1)
-    return _union_cells(cells)
+    return _union_cells(scaled)
 
 
 @njit(cache=True)
-def _union_cells(cells):
-    """Union-find over points sharing a cell id in any row of `cells`.
+def _union_cells(scaled):
+    """Union-find over points sharing a grid cell in any of the 8 offset grids.
 
-    Roots are always the smallest index of a set, so each point ends up
-    pointing at the first occurrence of its cluster.
+    `scaled` are the coordinates in units of the cell size. Each grid's
+    cells are found with an open-addressing hash table keyed by the integer
+    cell coordinates (exact keys, so no false merges). Roots are always the
+    smallest index of a set, so each point ends up pointing at the first
+    occurrence of its cluster.
     """
-    n_grids, n = cells.shape
+    n = scaled.shape[0]
     parent = np.arange(n)
-    for g in range(n_grids):
-        first = -np.ones(n, dtype=np.int64)
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    mask = size - 1
+    kx = np.empty(size, dtype=np.int64)
+    ky = np.empty(size, dtype=np.int64)
+    kz = np.empty(size, dtype=np.int64)
+    first = np.empty(size, dtype=np.int64)
+    for g in range(8):
+        ox = 0.5 * (g & 1)
+        oy = 0.5 * ((g >> 1) & 1)
+        oz = 0.5 * ((g >> 2) & 1)
+        first[:] = -1
         for i in range(n):
-            c = cells[g, i]
-            j = first[c]
+            cx = np.int64(math.floor(scaled[i, 0] + ox))
+            cy = np.int64(math.floor(scaled[i, 1] + oy))
+            cz = np.int64(math.floor(scaled[i, 2] + oz))
+            h = (cx * np.int64(-7046029254386353131)) ^ (cy * np.int64(-4658895280553007687)) ^ (
+                cz * np.int64(-3750763034362895579)
+            )
+            h ^= h >> np.int64(29)
+            slot = h & mask
+            while first[slot] >= 0 and not (kx[slot] == cx and ky[slot] == cy and kz[slot] == cz):
+                slot = (slot + 1) & mask
+            j = first[slot]
             if j < 0:
-                first[c] = i
+                first[slot] = i
+                kx[slot] = cx
+                ky[slot] = cy
+                kz[slot] = cz
                 continue
             # find roots with path halving
             a = i
