@@ -94,10 +94,13 @@ def run_one(name, repeat, trim):
     compile_s = time.perf_counter() - t0
     peak = _peak_bytes(lambda: meshseg.segment(v, f, **kw))
     ms, tm = [], []
+    best_stages = None
     for _ in range(repeat):
         t0 = time.perf_counter()
         seg = meshseg.segment(v, f, **kw)
         ms.append(time.perf_counter() - t0)
+        if ms[-1] == min(ms):
+            best_stages = dict(seg.stage_seconds)
         t0 = time.perf_counter()
         mesh = trimesh.Trimesh(v, f, process=False)
         mesh.face_adjacency
@@ -110,7 +113,8 @@ def run_one(name, repeat, trim):
         "meshseg_s": min(ms),
         "trimesh_s": min(tm),
         "ratio": min(ms) / min(tm),
-        "stage_s": dict(seg.stage_seconds),
+        # Stage seconds of the fastest run.
+        "stage_s": best_stages,
         "regions": dict(seg.stage_region_counts),
         "peak_bytes_per_face": peak / f.shape[0],
         "first_call_s": compile_s,
@@ -164,15 +168,29 @@ def main(argv=None):
         rows.append(json.loads(out.strip().splitlines()[-1]))
     print(f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}")
-    print("| mesh | faces | stage 1 s | stage 2 s | meshseg s | trimesh adj+angles s | ratio | stage 1 / 2 regions | peak B/face | first call s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    what = "stages 1+2+3" if args.trim else "stages 1+2"
+    print(f"meshseg = {what} from arrays (normals and adjacency included); "
+          "trimesh = face_adjacency + face_adjacency_angles on a fresh Trimesh; best of "
+          f"{args.repeat}")
+    print()
+    head = "| mesh | faces | stage 1 s | stage 2 s |"
+    rule = "|---|---|---|---|"
+    if args.trim:
+        head += " stage 3 s | stage 3 / trimesh |"
+        rule += "---|---|"
+    print(head + " meshseg s | trimesh s | ratio | regions per stage | peak B/face | first call s |")
+    print(rule + "---|---|---|---|---|---|")
     for r in rows:
         st = r["stage_s"]
         reg = r["regions"]
+        line = f"| {r['mesh']} | {r['faces']:,} | {st.get('triangle_merging', 0):.3f} | {st.get('region_merging', 0):.3f} |"
+        if args.trim:
+            s3 = st.get("boundary_trimming", 0.0)
+            line += f" {s3:.3f} | {s3 / r['trimesh_s']:.2f} |"
+        counts = " / ".join(str(v) for v in reg.values())
         print(
-            f"| {r['mesh']} | {r['faces']:,} | {st.get('triangle_merging', 0):.3f} | {st.get('region_merging', 0):.3f} | "
-            f"{r['meshseg_s']:.3f} | {r['trimesh_s']:.3f} | {r['ratio']:.2f} | "
-            f"{reg.get('triangle_merging')} / {reg.get('region_merging')} | {r['peak_bytes_per_face']:.0f} | {r['first_call_s']:.2f} |"
+            line + f" {r['meshseg_s']:.3f} | {r['trimesh_s']:.3f} | {r['ratio']:.2f} | "
+            f"{counts} | {r['peak_bytes_per_face']:.0f} | {r['first_call_s']:.2f} |"
         )
     per_face = {r["mesh"]: r["meshseg_s"] / r["faces"] for r in rows}
     if "icosphere6" in per_face and "icosphere8" in per_face:
