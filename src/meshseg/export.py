@@ -36,13 +36,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
-from contextlib import contextmanager
 
 import numpy as np
 
 from ._validate import check_labels, check_mesh
-from .io import write_labels
+from .io import atomic_write, write_labels
 
 __all__ = [
     "OUTPUT_SUFFIXES",
@@ -152,35 +150,6 @@ def _candidate(ids, tries):
 
 # ----------------------------------------------------------------------------
 # atomic files
-
-
-@contextmanager
-def _atomic(path, *, text=False):
-    """Open a temporary file beside `path`; on success it replaces `path`."""
-    name = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(name))
-    base = os.path.basename(name)
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=".tmp", dir=directory)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        # mkstemp makes the file private (0600); give it the usual umask mode
-        os.chmod(tmp, 0o666 & ~umask)
-        if text:
-            fh = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        else:
-            fh = os.fdopen(fd, "wb")
-        with fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, name)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def _suffix(path):
@@ -334,7 +303,7 @@ def write_ply(path, vertices, faces, labels, *, region_pairs=None):
     rec["v"] = f
     rec["c"] = colors
     rec["r"] = lab
-    with _atomic(path) as fh:
+    with atomic_write(path) as fh:
         fh.write(head)
         fh.write(np.ascontiguousarray(v, dtype="<f8").tobytes())
         fh.write(rec.tobytes())
@@ -369,7 +338,7 @@ def write_obj(path, vertices, faces, labels):
     k = int(lab.max()) + 1 if lab.size else 0
     starts = np.searchsorted(lab[order], np.arange(k + 1))
     vtext = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in v.tolist())
-    with _atomic(path, text=True) as fh:
+    with atomic_write(path, text=True) as fh:
         fh.write(f"# meshseg {_version()}: {k} regions as groups region_0..region_{k - 1}\n")
         fh.write("# faces grouped by region, each group in input face order\n")
         fh.write(vtext)
@@ -412,7 +381,7 @@ def write_glb(path, vertices, faces, labels, *, region_pairs=None):
         process=False,
     )
     data = mesh.export(file_type="glb")
-    with _atomic(path) as fh:
+    with atomic_write(path) as fh:
         fh.write(data)
 
 
@@ -436,7 +405,7 @@ def write_npz(path, segmentation):
     arrays["region_areas"] = np.asarray(segmentation.region_areas)
     arrays["region_face_counts"] = np.asarray(segmentation.region_face_counts)
     arrays["region_max_deviation"] = np.asarray(segmentation.region_max_deviation)
-    with _atomic(path) as fh:
+    with atomic_write(path) as fh:
         np.savez_compressed(fh, **arrays)
 
 
@@ -474,7 +443,7 @@ def write_edges(path, vertices, network):
     used, local = np.unique(cv, return_inverse=True)
     local = local.reshape(-1)
     if low.endswith(".obj"):
-        with _atomic(path, text=True) as fh:
+        with atomic_write(path, text=True) as fh:
             fh.write(f"# meshseg {_version()}: region boundaries, one polyline per chain\n")
             fh.write("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in v[used].tolist()))
             last = None
@@ -500,7 +469,7 @@ def write_edges(path, vertices, network):
         "property int vertex1\nproperty int vertex2\n"
         "end_header\n"
     ).encode("ascii")
-    with _atomic(path) as fh:
+    with atomic_write(path) as fh:
         fh.write(head)
         fh.write(np.ascontiguousarray(v[used], dtype="<f8").tobytes())
         fh.write(rec.tobytes())
@@ -578,7 +547,7 @@ def write_json(path, segmentation, *, mesh_stats=None):
         "seconds": float(sum(seg.stage_seconds.values())),
         "regions": regions,
     }
-    with _atomic(path, text=True) as fh:
+    with atomic_write(path, text=True) as fh:
         # streamed: a value json cannot encode fails midway, after part of
         # the file went out, which the temporary name keeps invisible
         json.dump(_plain(report), fh, indent=1, allow_nan=False)

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import io as _stdio
 import json
+from contextlib import contextmanager
 import math
 import os
 import re
@@ -804,6 +805,40 @@ def read_labels(path, n_faces=None):
     return labels
 
 
+@contextmanager
+def atomic_write(path, *, text=False):
+    """Open a temporary file beside `path`; on success it replaces `path`.
+
+    The temporary file gets the usual umask mode, is flushed and fsynced,
+    then renamed over `path`; on any failure it is removed, so an
+    interrupted write never leaves a partial file.
+    """
+    name = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(name))
+    base = os.path.basename(name)
+    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=".tmp", dir=directory)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        # mkstemp makes the file private (0600); give it the usual umask mode
+        os.chmod(tmp, 0o666 & ~umask)
+        if text:
+            fh = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+        else:
+            fh = os.fdopen(fd, "wb")
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, name)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
 def write_labels(path, labels):
     """Write labels as a ``.seg`` file, one integer per line, atomically.
 
@@ -830,24 +865,6 @@ def write_labels(path, labels):
         raise TypeError(f"`labels` must be integers, got dtype {lab.dtype}")
     if lab.ndim != 1:
         raise ValueError(f"`labels` must be (m,), got shape {lab.shape}")
-    name = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(name))
     text = "".join(f"{int(x)}\n" for x in lab.tolist())
-    fd, tmp = tempfile.mkstemp(prefix=".", suffix=".seg.tmp", dir=directory)
-    try:
-        # mkstemp makes the file private (0600); give it the usual umask mode
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="ascii", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, name)
-    except BaseException:
-        # clean up the temporary file on any failure, then re-raise as is
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_write(path, text=True) as fh:
+        fh.write(text)
