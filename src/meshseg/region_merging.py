@@ -24,13 +24,36 @@ before the first merge whose angle exceeds ``t``. `RegionHierarchy` replays
 any prefix, so every coarser or finer stage-2 result comes without
 recomputing.
 
-Every adjacent pair is tracked by exactly one of its regions, the one with
-more triangles (ties: the smaller id), and each region keeps its best
-tracked pair; a heap of regions keyed by that pair gives the global best.
-After a merge only the merged region's pairs are re-scored (a neighbour is
-rescanned only when its best pair involved the merged regions). A large
-region absorbing small ones thus costs one scan of its neighbour list per
-merge and one heap push, instead of a push for every neighbour.
+Every adjacent pair is tracked by exactly one of its regions, the owner:
+the one with more triangles (ties: the smaller id). Ownership only ever
+moves to a region that just grew by a merge. Each region keeps its best
+owned pair, and a heap of regions keyed by that pair gives the global best.
+
+Drift-bounded re-scoring, so that a large region absorbing small ones one by
+one does not rescan all its neighbours each time. Region ``r`` keeps its
+owned neighbours ``y`` in a binary heap keyed by ``alpha_y``, the angle
+(``atan2(|u x v|, u . v)``, between lines when unoriented) from a reference
+normal ``ref_r`` (r's normal at the last rebuild) to ``N_y``. A neighbour's
+normal only changes when it merges, and then its old entries are stale (each
+entry carries the neighbour's version) and the merge re-inserts it. With
+``D`` the angle from ``ref_r`` to the current ``N_r``, the true angle of the
+pair is at least ``alpha_y - D``; so r's exact best is found by visiting the
+entries in increasing ``alpha`` until ``alpha > acos(best - 1e-12) + D +
+1e-9``: every pair beyond has a dot strictly below the best (the margins
+cover the rounding of angles and dots), and ties are settled by the exact
+rule among the visited ones. The heap is rebuilt at the current normal
+(dropping stale and repeated entries) when ``D`` exceeds 0.05 rad, when the
+visits since the last rebuild outnumber twice its live size, or when stale
+entries do.
+
+A merge of ``a`` and ``b`` keeps the larger of the two heaps (and its
+reference normal) for ``a``; the candidates re-scored are the live entries
+of the other heap and the regions that own pairs with ``a`` or ``b`` (each
+region lists them; ids resolve through union-find and the list is compacted
+when it must grow). An owned candidate is pushed onto ``a``'s heap; an owner
+``y`` gets ``a`` pushed onto its heap and its best compared with the new
+pair, or recomputed when it was with ``a`` or ``b``. The work of a merge is
+thus about the smaller region's pairs, not ``a``'s degree.
 """
 
 from __future__ import annotations
@@ -46,6 +69,8 @@ from .labels import relabel_first_appearance
 __all__ = ["RegionHierarchy", "region_merging_kernel", "NO_NORMAL_TOL"]
 
 NO_NORMAL_TOL = 1e-9
+# A heap is re-keyed at its region's normal once that drifted this far (radians).
+_MAX_DRIFT = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +165,7 @@ def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
         rp,
         unoriented,
         NO_NORMAL_TOL,
+        _MAX_DRIFT,
     )
     return RegionHierarchy(base_labels=labels, merges=merges, merge_dots=dots)
 
@@ -232,33 +258,220 @@ def _pair_dot(N, r, y, unoriented):
     return d
 
 
+_SHIFT = 32  # a heap entry's key packs (region id << 32) | version of that region
+_VMASK = (1 << 32) - 1
+# Margins of the drift bound (see `_query`): in angle (radians) and in dot.
+_ANG_MARGIN = 1e-9
+_DOT_MARGIN = 1e-12
+
+
 @njit(cache=True)
-def _rescan(r, pool, start, cnt, parent, mark, tick, valid, N, size, unoriented):
-    """Compact r's neighbour list (resolving merged ids) and return its best owned pair."""
+def _ang(P, i, Q, j, unoriented):
+    """Angle in radians between rows P[i] and Q[j] (as lines when unoriented)."""
+    x0 = P[i, 0]
+    x1 = P[i, 1]
+    x2 = P[i, 2]
+    y0 = Q[j, 0]
+    y1 = Q[j, 1]
+    y2 = Q[j, 2]
+    cx = x1 * y2 - x2 * y1
+    cy = x2 * y0 - x0 * y2
+    cz = x0 * y1 - x1 * y0
+    d = x0 * y0 + x1 * y1 + x2 * y2
+    if unoriented:
+        d = abs(d)
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), d)
+
+
+@njit(cache=True)
+def _hsift_up(ha, hk, s0, i):
+    while i > 0:
+        p = (i - 1) >> 1
+        if ha[s0 + i] < ha[s0 + p]:
+            ha[s0 + i], ha[s0 + p] = ha[s0 + p], ha[s0 + i]
+            hk[s0 + i], hk[s0 + p] = hk[s0 + p], hk[s0 + i]
+            i = p
+        else:
+            break
+
+
+@njit(cache=True)
+def _hsift_down(ha, hk, s0, n, i):
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and ha[s0 + c + 1] < ha[s0 + c]:
+            c += 1
+        if ha[s0 + c] < ha[s0 + i]:
+            ha[s0 + i], ha[s0 + c] = ha[s0 + c], ha[s0 + i]
+            hk[s0 + i], hk[s0 + c] = hk[s0 + c], hk[s0 + i]
+            i = c
+        else:
+            break
+
+
+@njit(cache=True)
+def _reserve(pa, pk, s0, cnt, cap, top, r, need):
+    """Make block r of the pool (pa, pk) hold `need` entries; returns (pa, pk, top).
+
+    A block that grows moves to the top of the pool; when the pool is full the
+    live blocks (cap > 0) are copied to a fresh pool twice their total size.
+    """
+    if cap[r] >= need:
+        return pa, pk, top
+    newcap = max(2 * need, 4)
+    if top + newcap > pa.shape[0]:
+        live = newcap
+        for q in range(cap.shape[0]):
+            if q != r:
+                live += cap[q]
+        na = np.empty(2 * live + 64)
+        nk = np.empty(2 * live + 64, dtype=np.int64)
+        t = 0
+        for q in range(cap.shape[0]):
+            if q == r or cap[q] == 0:
+                continue
+            o = s0[q]
+            for i in range(cnt[q]):
+                na[t + i] = pa[o + i]
+                nk[t + i] = pk[o + i]
+            s0[q] = t
+            t += cap[q]
+        o = s0[r]
+        for i in range(cnt[r]):
+            na[t + i] = pa[o + i]
+            nk[t + i] = pk[o + i]
+        s0[r] = t
+        cap[r] = newcap
+        return na, nk, t + newcap
+    o = s0[r]
+    for i in range(cnt[r]):
+        pa[top + i] = pa[o + i]
+        pk[top + i] = pk[o + i]
+    s0[r] = top
+    cap[r] = newcap
+    top += newcap
+    return pa, pk, top
+
+
+@njit(cache=True)
+def _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented):
+    """Drop stale and repeated entries of r's heap, re-key them at r's current normal."""
+    s0 = hs0[r]
+    c = 0
+    for i in range(s0, s0 + hn[r]):
+        key = hk[i]
+        y = key >> _SHIFT
+        if ver[y] != (key & _VMASK) or mark[y] == tick:
+            continue
+        mark[y] = tick
+        ha[s0 + c] = _ang(N, r, N, y, unoriented)
+        hk[s0 + c] = key
+        c += 1
+    hn[r] = c
+    for i in range(c // 2 - 1, -1, -1):
+        _hsift_down(ha, hk, s0, c, i)
+    ref[r, 0] = N[r, 0]
+    ref[r, 1] = N[r, 1]
+    ref[r, 2] = N[r, 2]
+
+
+@njit(cache=True)
+def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
+    """Exact best owned pair of r: returns (dot, partner or -1, entries visited).
+
+    The heap holds r's owned neighbours y keyed by alpha_y, the angle from
+    r's reference normal to N_y; r's normal is within `drift` of the
+    reference, so the true angle is at least ``alpha_y - drift``. Entries are
+    visited in increasing alpha (best-first over the heap's tree, without
+    changing it) until alpha exceeds ``acos(best - 1e-12) + drift + 1e-9``:
+    every later y then has a dot strictly below the best (the margins cover
+    the rounding of the angles and dots), so ties are settled among the
+    visited ones by the exact rule.
+    """
+    s0 = hs0[r]
+    while hn[r] > 0:  # stale roots are removed for good
+        key = hk[s0]
+        if ver[key >> _SHIFT] == (key & _VMASK):
+            break
+        n = hn[r] - 1
+        hn[r] = n
+        if n > 0:
+            ha[s0] = ha[s0 + n]
+            hk[s0] = hk[s0 + n]
+            _hsift_down(ha, hk, s0, n, 0)
+    n = hn[r]
     bd = -np.inf
     bn = -1
-    t0 = start[r]
-    c = 0
-    mark[r] = tick
-    for j in range(t0, t0 + cnt[r]):
-        z = _find(parent, pool[j])
-        if mark[z] == tick:
-            continue
-        mark[z] = tick
-        pool[t0 + c] = z
-        c += 1
-        if not valid[r] or not valid[z] or not _owns(size, r, z):
-            continue
-        dz = _pair_dot(N, r, z, unoriented)
-        if bn < 0 or _better(dz, min(r, z), max(r, z), bd, min(r, bn), max(r, bn)):
-            bd = dz
-            bn = z
-    cnt[r] = c
+    if n == 0:
+        return bd, bn, 0
+    astop = np.inf
+    visits = 0
+    m = 1
+    aa[0] = ha[s0]
+    ai[0] = 0
+    while m > 0:
+        if aa[0] > astop:
+            break
+        i = ai[0]
+        m -= 1
+        if m > 0:
+            aa[0] = aa[m]
+            ai[0] = ai[m]
+            _hsift_down(aa, ai, 0, m, 0)
+        visits += 1
+        key = hk[s0 + i]
+        y = key >> _SHIFT
+        if ver[y] == (key & _VMASK):
+            d = _pair_dot(N, r, y, unoriented)
+            if bn < 0 or _better(d, min(r, y), max(r, y), bd, min(r, bn), max(r, bn)):
+                bd = d
+                bn = y
+                t = bd - _DOT_MARGIN
+                astop = (math.acos(t) if t > -1.0 else math.pi) + drift + _ANG_MARGIN
+        c = 2 * i + 1
+        if c < n:
+            aa[m] = ha[s0 + c]
+            ai[m] = c
+            m += 1
+            _hsift_up(aa, ai, 0, m - 1)
+            if c + 1 < n:
+                aa[m] = ha[s0 + c + 1]
+                ai[m] = c + 1
+                m += 1
+                _hsift_up(aa, ai, 0, m - 1)
+    return bd, bn, visits
+
+
+@njit(cache=True)
+def _refresh(r, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift):
+    """Exact best owned pair of r, rebuilding its heap first when that pays."""
+    drift = _ang(ref, r, N, r, unoriented)
+    if drift > max_drift or work[r] > 2 * hlive[r] + 32 or hn[r] > 2 * hlive[r] + 32:
+        _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented)
+        hlive[r] = hn[r]
+        work[r] = 0
+        drift = 0.0
+    bd, bn, visits = _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai)
+    work[r] += visits
     return bd, bn
 
 
 @njit(cache=True)
-def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
+def _push_region(hk, hlo, hhi, hr, hs, hn, r, y, d, st):
+    """Push region r with best pair (r, y) of dot d onto the region heap; returns the new size."""
+    hk[hn] = -d
+    hlo[hn] = min(r, y)
+    hhi[hn] = max(r, y)
+    hr[hn] = r
+    hs[hn] = st
+    _sift_up(hk, hlo, hhi, hr, hs, hn)
+    return hn + 1
+
+
+@njit(cache=True)
+def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
     m = labels.shape[0]
     S = np.zeros((k, 3))
     A = np.zeros(k)
@@ -280,67 +493,105 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
             N[r, 0] = S[r, 0] / ln
             N[r, 1] = S[r, 1] / ln
             N[r, 2] = S[r, 2] / ln
-    # Neighbour lists in a pool: region r's list is pool[start[r]: start[r] + cnt[r]].
-    deg = np.zeros(k, dtype=np.int64)
+    ref = N.copy()
+    ver = np.zeros(k, dtype=np.int64)
+    # Owned heaps (pool ha/hk, block r at hs0[r], hn[r] entries of hc[r]) and
+    # lists of the neighbours that own their pair with r (pool oa/ok, unused
+    # floats). Pairs with a region without normal are left out for good.
+    hn = np.zeros(k, dtype=np.int64)
+    on = np.zeros(k, dtype=np.int64)
     for i in range(rp.shape[0]):
-        deg[rp[i, 0]] += 1
-        deg[rp[i, 1]] += 1
-    start = np.zeros(k, dtype=np.int64)
-    cap = np.zeros(k, dtype=np.int64)
-    total = 0
+        x = rp[i, 0]
+        y = rp[i, 1]
+        if not valid[x] or not valid[y]:
+            continue
+        if _owns(size, x, y):
+            hn[x] += 1
+            on[y] += 1
+        else:
+            hn[y] += 1
+            on[x] += 1
+    hs0 = np.zeros(k, dtype=np.int64)
+    hc = hn.copy()
+    os0 = np.zeros(k, dtype=np.int64)
+    oc = on.copy()
+    htop = 0
+    otop = 0
     for r in range(k):
-        start[r] = total
-        cap[r] = deg[r]
-        total += deg[r]
-    pool = np.empty(max(2 * total, 16), dtype=np.int64)
-    cnt = np.zeros(k, dtype=np.int64)
+        hs0[r] = htop
+        htop += hc[r]
+        os0[r] = otop
+        otop += oc[r]
+    ha = np.empty(2 * htop + 64)
+    hk = np.empty(2 * htop + 64, dtype=np.int64)
+    oa = np.zeros(2 * otop + 64)
+    ok = np.empty(2 * otop + 64, dtype=np.int64)
+    hn[:] = 0
+    on[:] = 0
     for i in range(rp.shape[0]):
-        a = rp[i, 0]
-        b = rp[i, 1]
-        pool[start[a] + cnt[a]] = b
-        cnt[a] += 1
-        pool[start[b] + cnt[b]] = a
-        cnt[b] += 1
-    top = total
-    parent = np.arange(k)
+        x = rp[i, 0]
+        y = rp[i, 1]
+        if not valid[x] or not valid[y]:
+            continue
+        if not _owns(size, x, y):
+            x, y = y, x
+        hk[hs0[x] + hn[x]] = y << _SHIFT
+        hn[x] += 1
+        ok[os0[y] + on[y]] = x
+        on[y] += 1
+    hlive = np.zeros(k, dtype=np.int64)
+    work = np.zeros(k, dtype=np.int64)
     mark = -np.ones(k, dtype=np.int64)
+    mark2 = -np.ones(k, dtype=np.int64)
     tick = 0
+    tick2 = 0
+    auxn = 16
+    for r in range(k):
+        auxn = max(auxn, hn[r] + 2)
+    aa = np.empty(auxn)
+    ai = np.empty(auxn, dtype=np.int64)
+    parent = np.arange(k)
     best_d = np.full(k, -np.inf)
     best_nb = -np.ones(k, dtype=np.int64)
     stamp = np.zeros(k, dtype=np.int64)
     # Heap of regions keyed by their best owned pair (lazy deletion by stamp).
     hcap = max(16, 2 * k)
-    hk = np.empty(hcap)
-    hlo = np.empty(hcap, dtype=np.int64)
-    hhi = np.empty(hcap, dtype=np.int64)
-    hr = np.empty(hcap, dtype=np.int64)
-    hs = np.empty(hcap, dtype=np.int64)
-    hn = 0
+    gk = np.empty(hcap)
+    glo = np.empty(hcap, dtype=np.int64)
+    ghi = np.empty(hcap, dtype=np.int64)
+    gr = np.empty(hcap, dtype=np.int64)
+    gs = np.empty(hcap, dtype=np.int64)
+    gn = 0
     for r in range(k):
+        if hn[r] == 0:
+            continue
         tick += 1
-        bd, bn = _rescan(r, pool, start, cnt, parent, mark, tick, valid, N, size, unoriented)
+        _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented)
+        hlive[r] = hn[r]
+        bd, bn, _ = _query(r, ha, hk, hs0, hn, N, ver, unoriented, 0.0, aa, ai)
         best_d[r] = bd
         best_nb[r] = bn
         if bn >= 0:
-            hk[hn] = -bd
-            hlo[hn] = min(r, bn)
-            hhi[hn] = max(r, bn)
-            hr[hn] = r
-            hs[hn] = 0
-            hn += 1
-    for i in range(hn // 2 - 1, -1, -1):
-        _sift_down(hk, hlo, hhi, hr, hs, hn, i)
+            gk[gn] = -bd
+            glo[gn] = min(r, bn)
+            ghi[gn] = max(r, bn)
+            gr[gn] = r
+            gs[gn] = 0
+            gn += 1
+    for i in range(gn // 2 - 1, -1, -1):
+        _sift_down(gk, glo, ghi, gr, gs, gn, i)
 
+    cand = np.empty(16, dtype=np.int64)
     merges = np.empty((max(k - 1, 0), 2), dtype=np.int64)
     mdots = np.empty(max(k - 1, 0))
     q = 0
-    while hn > 0:
-        r = hr[0]
-        st = hs[0]
-        hn -= 1
-        if hn > 0:
-            _swap(hk, hlo, hhi, hr, hs, 0, hn)
-            _sift_down(hk, hlo, hhi, hr, hs, hn, 0)
+    while gn > 0:
+        r = gr[0]
+        st = gs[0]
+        gn -= 1
+        if gn > 0:
+            _swap(gk, glo, ghi, gr, gs, 0, gn)
+            _sift_down(gk, glo, ghi, gr, gs, gn, 0)
         if parent[r] != r or st != stamp[r] or best_nb[r] < 0:
             continue
         x = best_nb[r]
@@ -363,7 +614,10 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
         size[a] += size[b]
         parent[b] = a
         stamp[b] += 1
+        stamp[a] += 1
         valid[b] = False
+        ver[a] += 1
+        ver[b] += 1
         ln = math.sqrt(S[a, 0] * S[a, 0] + S[a, 1] * S[a, 1] + S[a, 2] * S[a, 2])
         if ln > tol * A[a] and ln > 0.0:
             N[a, 0] = S[a, 0] / ln
@@ -371,107 +625,133 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol):
             N[a, 2] = S[a, 2] / ln
         else:
             valid[a] = False
-        # Union of the two neighbour lists, resolved and deduplicated, in the
-        # longer list's storage (or a fresh block).
+        best_nb[a] = -1
+        best_nb[b] = -1
+        # a keeps the longer heap (its reference normal with it); the
+        # other's live entries become candidates, with both owner lists.
+        if hn[a] >= hn[b]:
+            ls0 = hs0[b]
+            lcnt = hn[b]
+        else:
+            ls0 = hs0[a]
+            lcnt = hn[a]
+            hs0[a] = hs0[b]
+            hn[a] = hn[b]
+            hc[a] = hc[b]
+            hlive[a] = hlive[b]
+            work[a] = work[b]
+            ref[a, 0] = ref[b, 0]
+            ref[a, 1] = ref[b, 1]
+            ref[a, 2] = ref[b, 2]
+        hn[b] = 0
+        hc[b] = 0
+        need = lcnt + on[a] + on[b]
+        if cand.shape[0] < need:
+            cand = np.empty(2 * need, dtype=np.int64)
         tick += 1
         mark[a] = tick
-        mark[b] = tick
-        if cnt[a] >= cnt[b]:
-            big, small = a, b
-        else:
-            big, small = b, a
-        need = cnt[a] + cnt[b]
-        n_new = 0
-        s0 = start[big]
-        for i in range(s0, s0 + cnt[big]):
-            y = _find(parent, pool[i])
-            if mark[y] != tick:
+        nc = 0
+        for i in range(ls0, ls0 + lcnt):
+            key = hk[i]
+            y = key >> _SHIFT
+            if ver[y] == (key & _VMASK) and mark[y] != tick:
                 mark[y] = tick
-                pool[s0 + n_new] = y
-                n_new += 1
-        if need > cap[big]:
-            if top + 2 * need > pool.shape[0]:
-                newpool = np.empty(2 * pool.shape[0] + 2 * need, dtype=np.int64)
-                newpool[:top] = pool[:top]
-                pool = newpool
-            for i in range(n_new):
-                pool[top + i] = pool[s0 + i]
-            s0 = top
-            cap[big] = 2 * need
-            top += 2 * need
-        s1 = start[small]
-        for i in range(s1, s1 + cnt[small]):
-            y = _find(parent, pool[i])
-            if mark[y] != tick:
-                mark[y] = tick
-                pool[s0 + n_new] = y
-                n_new += 1
-        start[a] = s0
-        cap[a] = cap[big]
-        cnt[a] = n_new
-        cnt[b] = 0
-        stamp[a] += 1
-        # Re-score: a's owned pairs, and the neighbours whose pairs with a
-        # (or whose best partner) changed.
-        bd = -np.inf
-        bn = -1
-        for i in range(s0, s0 + n_new):
-            y = pool[i]
-            old = best_nb[y]
-            if old >= 0 and _find(parent, old) == a:
-                # y's best pair was with a or b: recompute it from scratch.
-                tick += 1
-                ybd, ybn = _rescan(y, pool, start, cnt, parent, mark, tick, valid, N, size, unoriented)
-                best_d[y] = ybd
-                best_nb[y] = ybn
-                stamp[y] += 1
-                if ybn >= 0:
-                    if hn == hk.shape[0]:
-                        hk, hlo, hhi, hr, hs = _grow(hk, hlo, hhi, hr, hs)
-                    hk[hn] = -ybd
-                    hlo[hn] = min(y, ybn)
-                    hhi[hn] = max(y, ybn)
-                    hr[hn] = y
-                    hs[hn] = stamp[y]
-                    hn += 1
-                    _sift_up(hk, hlo, hhi, hr, hs, hn - 1)
-                if not _owns(size, a, y):
+                cand[nc] = y
+                nc += 1
+        n_heap = nc
+        for z in (a, b):
+            for i in range(os0[z], os0[z] + on[z]):
+                y = _find(parent, ok[i])
+                if mark[y] != tick and valid[y]:
+                    mark[y] = tick
+                    cand[nc] = y
+                    nc += 1
+        on[b] = 0
+        oc[b] = 0
+        on[a] = 0
+        if not valid[a]:
+            hn[a] = 0
+            hc[a] = 0
+            oc[a] = 0
+        # Re-score the pairs of a with the candidates; the pairs with the
+        # entries of a's kept heap keep their keys (the drift bound covers them).
+        for ci in range(nc):
+            y = cand[ci]
+            stale = best_nb[y] >= 0 and _find(parent, best_nb[y]) == a
+            if valid[a] and _owns(size, a, y):
+                ha, hk, htop = _reserve(ha, hk, hs0, hn, hc, htop, a, hn[a] + 1)
+                ha[hs0[a] + hn[a]] = _ang(ref, a, N, y, unoriented)
+                hk[hs0[a] + hn[a]] = (y << _SHIFT) | ver[y]
+                hn[a] += 1
+                _hsift_up(ha, hk, hs0[a], hn[a] - 1)
+                if ci >= n_heap:
+                    # y owned its pair with a's part: a goes onto y's owner list.
+                    if on[y] == oc[y]:
+                        tick2 += 1
+                        mark2[y] = tick2
+                        c = 0
+                        for i in range(os0[y], os0[y] + on[y]):
+                            z = _find(parent, ok[i])
+                            if mark2[z] != tick2 and valid[z]:
+                                mark2[z] = tick2
+                                ok[os0[y] + c] = z
+                                c += 1
+                        on[y] = c
+                    oa, ok, otop = _reserve(oa, ok, os0, on, oc, otop, y, on[y] + 1)
+                    ok[os0[y] + on[y]] = a
+                    on[y] += 1
+                if not stale:
                     continue
-            if not valid[a] or not valid[y]:
+            elif valid[a]:
+                # y owns (y, a).
+                oa, ok, otop = _reserve(oa, ok, os0, on, oc, otop, a, on[a] + 1)
+                ok[os0[a] + on[a]] = y
+                on[a] += 1
+                ha, hk, htop = _reserve(ha, hk, hs0, hn, hc, htop, y, hn[y] + 1)
+                ha[hs0[y] + hn[y]] = _ang(ref, y, N, a, unoriented)
+                hk[hs0[y] + hn[y]] = (a << _SHIFT) | ver[a]
+                hn[y] += 1
+                _hsift_up(ha, hk, hs0[y], hn[y] - 1)
+                if not stale:
+                    dy = _pair_dot(N, a, y, unoriented)
+                    if best_nb[y] < 0 or _better(
+                        dy, min(a, y), max(a, y), best_d[y], min(y, best_nb[y]), max(y, best_nb[y])
+                    ):
+                        best_d[y] = dy
+                        best_nb[y] = a
+                        stamp[y] += 1
+                        if gn == gk.shape[0]:
+                            gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
+                        gn = _push_region(gk, glo, ghi, gr, gs, gn, y, a, dy, stamp[y])
+                    continue
+            elif not stale:
                 continue
-            dy = _pair_dot(N, a, y, unoriented)
-            if _owns(size, a, y):
-                if bn < 0 or _better(dy, min(a, y), max(a, y), bd, min(a, bn), max(a, bn)):
-                    bd = dy
-                    bn = y
-            elif old < 0 or _find(parent, old) != a:
-                if best_nb[y] < 0 or _better(
-                    dy, min(a, y), max(a, y), best_d[y], min(y, best_nb[y]), max(y, best_nb[y])
-                ):
-                    best_d[y] = dy
-                    best_nb[y] = a
-                    stamp[y] += 1
-                    if hn == hk.shape[0]:
-                        hk, hlo, hhi, hr, hs = _grow(hk, hlo, hhi, hr, hs)
-                    hk[hn] = -dy
-                    hlo[hn] = min(a, y)
-                    hhi[hn] = max(a, y)
-                    hr[hn] = y
-                    hs[hn] = stamp[y]
-                    hn += 1
-                    _sift_up(hk, hlo, hhi, hr, hs, hn - 1)
+            # y's best pair was with a's part: recompute it.
+            if aa.shape[0] < hn[y] + 2:
+                aa = np.empty(2 * hn[y] + 2)
+                ai = np.empty(2 * hn[y] + 2, dtype=np.int64)
+            tick += 1
+            ybd, ybn = _refresh(y, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
+            best_d[y] = ybd
+            best_nb[y] = ybn
+            stamp[y] += 1
+            if ybn >= 0:
+                if gn == gk.shape[0]:
+                    gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
+                gn = _push_region(gk, glo, ghi, gr, gs, gn, y, ybn, ybd, stamp[y])
+        if not valid[a]:
+            continue
+        if aa.shape[0] < hn[a] + 2:
+            aa = np.empty(2 * hn[a] + 2)
+            ai = np.empty(2 * hn[a] + 2, dtype=np.int64)
+        tick += 1
+        bd, bn = _refresh(a, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
         best_d[a] = bd
         best_nb[a] = bn
         if bn >= 0:
-            if hn == hk.shape[0]:
-                hk, hlo, hhi, hr, hs = _grow(hk, hlo, hhi, hr, hs)
-            hk[hn] = -bd
-            hlo[hn] = min(a, bn)
-            hhi[hn] = max(a, bn)
-            hr[hn] = a
-            hs[hn] = stamp[a]
-            hn += 1
-            _sift_up(hk, hlo, hhi, hr, hs, hn - 1)
+            if gn == gk.shape[0]:
+                gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
+            gn = _push_region(gk, glo, ghi, gr, gs, gn, a, bn, bd, stamp[a])
     return merges[:q].copy(), mdots[:q].copy()
 
 
