@@ -376,19 +376,19 @@ def _segment_mesh(mesh, params, status):
     from .stats import mesh_statistics
 
     m = mesh.n_faces
-    status.set(f"segmenting {m:,} triangles (stages 1-3; the first run after installing compiles the kernels)")
-    seg = segment(mesh.vertices, mesh.faces, **params)
-    for name, sec in seg.stage_seconds.items():
-        rate = f"{m / sec:,.0f} triangles/s" if sec > 0 else "-"
-        status.note(
-            f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}: "
-            f"{seg.stage_region_counts[name]:,} regions in {sec:.2f} s ({rate})"
-        )
+
+    def progress(name, sec):
+        title = f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}"
+        if sec is None:
+            status.set(f"{title} on {m:,} triangles")
+        else:
+            rate = f"{m / sec:,.0f} triangles/s" if sec > 0 else "-"
+            status.note(f"{title}: {sec:.2f} s ({rate})")
+
+    seg = segment(mesh.vertices, mesh.faces, progress=progress, **params)
     status.set("input statistics")
     # reuse the adjacency segment() built (same faces) instead of rebuilding it
-    ctx = getattr(seg, "_context", None)
-    topo = getattr(ctx, "topology", None)
-    stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces, topology=topo))
+    stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces, topology=seg.topology))
     return seg, stats
 
 

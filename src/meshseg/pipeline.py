@@ -101,6 +101,11 @@ class Segmentation:
     def n_faces(self) -> int:
         return int(self.labels.shape[0])
 
+    @property
+    def topology(self) -> Topology:
+        """The mesh connectivity `segment` built (`meshseg.adjacency.Topology`)."""
+        return self._context.topology
+
     @cached_property
     def boundaries(self):
         """The region boundary network of the final labels.
@@ -167,6 +172,7 @@ def segment(
     trim_angle=15.0,
     trim_order=3,
     unoriented=False,
+    progress=None,
 ):
     """Segment a triangle mesh into regions of similar surface normal.
 
@@ -198,6 +204,10 @@ def segment(
         neighbourhood of a segment-vertex.
     unoriented : bool
         Treat normals as lines (``|dot|``), for inconsistently wound input.
+    progress : callable, optional
+        Called as ``progress(stage, None)`` when a stage starts and
+        ``progress(stage, seconds)`` when it ends, `stage` being one of
+        `STAGES`; for progress displays. Its return value is ignored.
 
     Returns
     -------
@@ -243,9 +253,13 @@ def segment(
         "trim_order": trim_order,
         "unoriented": unoriented,
     }
+    if progress is not None and not callable(progress):
+        raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
+    report = progress if progress is not None else _silent
     stage_labels = {}
     seconds = {}
 
+    report("triangle_merging", None)
     t0 = time.perf_counter()
     normals, areas, degenerate = face_geometry(vertices, faces)
     topo = build_topology(faces, vertices.shape[0])
@@ -254,22 +268,31 @@ def segment(
     labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
     stage_labels["triangle_merging"] = labels
     seconds["triangle_merging"] = time.perf_counter() - t0
+    report("triangle_merging", seconds["triangle_merging"])
 
     hierarchy = None
     if region_angle is not None:
+        report("region_merging", None)
         t0 = time.perf_counter()
         hierarchy = region_merging_kernel(labels.copy(), topo.face_pairs, normals, areas, flip, unoriented)
         labels = hierarchy.labels_at(region_angle)
         stage_labels["region_merging"] = labels
         seconds["region_merging"] = time.perf_counter() - t0
+        report("region_merging", seconds["region_merging"])
 
     if trim_angle is not None:
+        report("boundary_trimming", None)
         t0 = time.perf_counter()
         labels = _trim(ctx, labels, trim_angle, trim_order)
         stage_labels["boundary_trimming"] = labels
         seconds["boundary_trimming"] = time.perf_counter() - t0
+        report("boundary_trimming", seconds["boundary_trimming"])
 
     return _build(ctx, labels, stage_labels, seconds, params, hierarchy)
+
+
+def _silent(stage, seconds):
+    return None
 
 
 def _trim(ctx, labels, trim_angle, trim_order):
