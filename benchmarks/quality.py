@@ -1,0 +1,650 @@
+"""Segmentation quality of meshseg against ground truth, beside simple baselines.
+
+Writes Markdown tables (machine, date and versions at the top) to
+``benchmarks/QUALITY.md``:
+
+1. CAD B-rep ground truth (``groundtruth/{mfcad,abc,brepnet_f360,trimesh_step}``):
+   meshseg with LSC off against ``.sharp.seg`` and with LSC on against
+   ``.patch.seg``, with default parameters and with stage 2 skipped
+   (``region_angle=None``).
+2. Noisy CAD: the same models remeshed to near-uniform triangles
+   (pymeshlab's isotropic explicit remeshing when importable, otherwise
+   ``trimesh.remesh.subdivide_to_size``), labels carried over by the nearest
+   point of the original surface, then Gaussian vertex noise of X % of the
+   mean edge length (X = 0, 2, 5, 10; 3 seeds).
+3. The paper's icosahedron per stage (flat 4x subdivided, 5,120 triangles;
+   X = 0, 5, 10, 12.3, 20; 5 seeds) beside the paper's numbers.
+4. PSB models against all their human segmentations.
+
+Every table also scores two baselines on the same input: connected
+components of the dihedral-angle graph (adjacent faces joined when their
+normals differ by at most 20 degrees, the default ``tri_angle``) and
+trimesh ``facets`` (coplanar groups; faces in no facet are singletons).
+
+The data are read in place from ``--data`` (never copied: several sets are
+non-commercial or unlicensed, see the data README). pymeshlab is a
+benchmark-only dependency (``pip install pymeshlab``).
+
+Run: ``python benchmarks/quality.py [--data DIR] [--out benchmarks/QUALITY.md] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import glob
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib.metadata import PackageNotFoundError, version
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CAD_SETS = ("mfcad", "abc", "brepnet_f360", "trimesh_step")
+MEASURES = ("cut_discrepancy", "hamming", "hamming_rm", "hamming_rf", "rand_index_error", "gce", "lce")
+PAPER_ICOSAHEDRON = {10.0: (1256, 54, 22)}
+BASELINE_ANGLE = 20.0
+
+
+# --------------------------------------------------------------------------
+# Inputs
+# --------------------------------------------------------------------------
+
+
+def cad_models(data):
+    """(set/name, off path) of every CAD ground-truth model, in a fixed order."""
+    out = []
+    for s in CAD_SETS:
+        for off in sorted(glob.glob(os.path.join(data, "groundtruth", s, "*.off"))):
+            out.append((f"{s}/{os.path.basename(off)[:-4]}", off))
+    return out
+
+
+def load_cad(off):
+    import meshseg
+
+    mesh = meshseg.read_mesh(off)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    sharp = np.asarray(meshseg.read_labels(off[:-4] + ".sharp.seg"), dtype=np.int64)
+    patch = np.asarray(meshseg.read_labels(off[:-4] + ".patch.seg"), dtype=np.int64)
+    for name, lab in (("sharp", sharp), ("patch", patch)):
+        if len(lab) != len(f):
+            raise ValueError(f"{off}: {len(f)} faces after welding but {len(lab)} {name} labels")
+    return v, f, sharp, patch
+
+
+def mean_edge_length(v, f):
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
+
+
+def add_noise(v, f, x, seed):
+    """Isotropic Gaussian noise per coordinate, sigma = x/100 of the mean edge length."""
+    if x == 0:
+        return v.copy()
+    rng = np.random.default_rng(seed)
+    return v + rng.normal(scale=x / 100.0 * mean_edge_length(v, f), size=v.shape)
+
+
+def remesher_name():
+    try:
+        import pymeshlab  # noqa: F401
+    except ImportError:
+        return "trimesh.remesh.subdivide_to_size (pymeshlab not importable; not isotropic)"
+    try:
+        pv = version("pymeshlab")
+    except PackageNotFoundError:
+        pv = "?"
+    return f"pymeshlab {pv} meshing_isotropic_explicit_remeshing"
+
+
+def remesh(v, f, target_pct, feature_deg=20.0):
+    """Near-uniform remesh, target edge `target_pct` % of the bounding-box diagonal."""
+    try:
+        import pymeshlab
+    except ImportError:
+        import trimesh
+
+        diag = float(np.linalg.norm(v.max(0) - v.min(0)))
+        nv, nf = trimesh.remesh.subdivide_to_size(v, f, max_edge=target_pct / 100.0 * diag)
+        return np.asarray(nv, np.float64), np.asarray(nf, np.int64)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(v, f))
+    ms.meshing_isotropic_explicit_remeshing(
+        iterations=10, targetlen=pymeshlab.PercentageValue(target_pct), featuredeg=feature_deg
+    )
+    m = ms.current_mesh()
+    return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64)
+
+
+def closest_triangle(points, tri, chunk=512):
+    """Index of the triangle of `tri` (m, 3, 3) closest to each of `points` (n, 3).
+
+    Exact point-triangle distances (Ericson, *Real-Time Collision Detection*,
+    5.1.5, vectorised), without trimesh's optional ``rtree`` dependency. An
+    upper bound per point comes from the triangle owning the nearest of a
+    few barycentric samples (scipy cKDTree); only triangles whose bounding
+    sphere comes within that bound are then measured exactly.
+    """
+    from scipy.spatial import cKDTree
+
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, ac = b - a, c - a
+    n = 4
+    ij = np.array([(i, j) for i in range(n + 1) for j in range(n + 1 - i)], dtype=np.float64) / n
+    bary = np.column_stack([1 - ij.sum(1), ij[:, 0], ij[:, 1]])
+    owner = np.repeat(np.arange(len(tri)), len(bary))
+    _, idx = cKDTree(np.einsum("sk,mkd->msd", bary, tri).reshape(-1, 3)).query(points)
+    guess = owner[idx]
+    upper = np.sqrt(_point_triangle_sqdist(points, a[guess], b[guess], c[guess], ab[guess], ac[guess]))
+    centre = tri.mean(axis=1)
+    radius = np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)
+    out = guess.copy()
+    for s in range(0, len(points), chunk):
+        p = points[s : s + chunk]
+        near = np.linalg.norm(p[:, None] - centre[None], axis=2) - radius[None] <= upper[s : s + chunk, None] * (1 + 1e-9) + 1e-12
+        pi, ti = np.nonzero(near)
+        d = _point_triangle_sqdist(p[pi], a[ti], b[ti], c[ti], ab[ti], ac[ti])
+        order = np.lexsort((ti, d, pi))  # per point: smallest distance, then smallest index
+        first = np.ones(len(order), bool)
+        first[1:] = pi[order][1:] != pi[order][:-1]
+        out[s + pi[order][first]] = ti[order][first]
+    return out
+
+
+def _point_triangle_sqdist(p, a, b, c, ab, ac):
+    dot = lambda x, y: np.einsum("...d,...d->...", x, y)  # noqa: E731
+    ap, bp, cp = p - a, p - b, p - c
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    d5, d6 = dot(ab, cp), dot(ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v = np.where(denom != 0, vb / denom, 0.0)
+        w = np.where(denom != 0, vc / denom, 0.0)
+        # Interior by default, then overwrite with each Voronoi region (order matters).
+        q = a + v[..., None] * ab + w[..., None] * ac
+        t = np.clip(d1 / (d1 - d3), 0, 1)  # edge ab
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        q = np.where(m[..., None], a + t[..., None] * ab, q)
+        t = np.clip(d2 / (d2 - d6), 0, 1)  # edge ac
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        q = np.where(m[..., None], a + t[..., None] * ac, q)
+        t = np.clip((d4 - d3) / ((d4 - d3) + (d5 - d6)), 0, 1)  # edge bc
+        m = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)
+        q = np.where(m[..., None], b + t[..., None] * (c - b), q)
+    q = np.where(((d1 <= 0) & (d2 <= 0))[..., None], a, q)
+    q = np.where(((d3 >= 0) & (d4 <= d3))[..., None], b, q)
+    q = np.where(((d6 >= 0) & (d5 <= d6))[..., None], c, q)
+    diff = p - q
+    return dot(diff, diff)
+
+
+def transfer_labels(v0, f0, v1, f1, labels):
+    """Label of each new face = label of the original triangle closest to its centroid."""
+    return np.asarray(labels)[closest_triangle(v1[f1].mean(axis=1), v0[f0])]
+
+
+def icosahedron_5120():
+    """Flat-subdivided icosahedron (not projected) and the 20 true faces."""
+    import trimesh
+
+    ico = trimesh.creation.icosahedron()
+    v, f = np.asarray(ico.vertices, np.float64), np.asarray(ico.faces, np.int64)
+    normals0 = np.asarray(ico.face_normals)
+    for _ in range(4):
+        v, f = trimesh.remesh.subdivide(v, f)
+    v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    truth = np.argmax(n @ normals0.T, axis=1)
+    assert len(f) == 5120 and len(np.unique(truth)) == 20
+    return v, f, truth
+
+
+def psb_models(data):
+    out = []
+    for off in glob.glob(os.path.join(data, "groundtruth", "psb", "*.off")):
+        name = os.path.basename(off)[:-4]
+        segs = sorted(glob.glob(os.path.join(data, "groundtruth", "psb", name, "*.seg")))
+        if segs:
+            out.append((name, off, segs))
+    return sorted(out, key=lambda t: int(t[0]) if t[0].isdigit() else t[0])
+
+
+# --------------------------------------------------------------------------
+# Segmenters
+# --------------------------------------------------------------------------
+
+
+def run_meshseg(v, f, **kw):
+    import meshseg
+
+    t = time.perf_counter()
+    s = meshseg.segment(v, f, **kw)
+    return s, time.perf_counter() - t
+
+
+def dihedral_components(v, f, angle=BASELINE_ANGLE):
+    """Connected components of adjacent faces whose normals differ by <= angle degrees."""
+    import trimesh
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    t = time.perf_counter()
+    m = trimesh.Trimesh(v, f, process=False)
+    adj = m.face_adjacency
+    keep = m.face_adjacency_angles <= np.radians(angle)
+    a = adj[keep]
+    g = coo_matrix((np.ones(len(a)), (a[:, 0], a[:, 1])), shape=(len(f), len(f)))
+    _, lab = connected_components(g, directed=False)
+    return lab.astype(np.int64), time.perf_counter() - t
+
+
+def trimesh_facets(v, f):
+    """trimesh ``facets`` as a labelling; faces in no facet are singletons."""
+    import trimesh
+
+    t = time.perf_counter()
+    m = trimesh.Trimesh(v, f, process=False)
+    lab = np.full(len(f), -1, dtype=np.int64)
+    for i, fac in enumerate(m.facets):
+        lab[fac] = i
+    rest = lab < 0
+    lab[rest] = len(m.facets) + np.arange(rest.sum())
+    return lab, time.perf_counter() - t
+
+
+def baselines(v, f):
+    yield f"dihedral CC <= {BASELINE_ANGLE:g} deg", *dihedral_components(v, f)
+    yield "trimesh facets", *trimesh_facets(v, f)
+
+
+def score(v, f, labels, refs):
+    from meshseg.metrics import evaluate
+
+    return evaluate(v, f, labels, refs)
+
+
+# --------------------------------------------------------------------------
+# Markdown
+# --------------------------------------------------------------------------
+
+
+def fmt(x, digits=4):
+    if x is None:
+        return ""
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if np.isnan(x):
+        return "n/a"
+    return f"{x:.{digits}f}"
+
+
+def pct(x):
+    return "n/a" if x is None or np.isnan(x) else f"{100 * x:.3f}%"
+
+
+def table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out) + "\n"
+
+
+def metric_cells(e):
+    return [
+        fmt(e["cut_discrepancy"]),
+        fmt(e["hamming"]),
+        fmt(e["hamming_rm"]),
+        fmt(e["hamming_rf"]),
+        pct(e["rand_index_error"]),
+        fmt(e["gce"]),
+        fmt(e["lce"]),
+    ]
+
+
+METRIC_HEADER = ["CD", "HD", "Rm", "Rf", "RI error", "GCE", "LCE"]
+
+
+def header_block(args):
+    import meshseg
+
+    def ver(p):
+        try:
+            return version(p)
+        except PackageNotFoundError:
+            return "not installed"
+
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        commit = subprocess.run(
+            ["git", "-C", REPO, "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", REPO, "status", "--porcelain", "--", "src"], capture_output=True, text=True
+        ).stdout.strip()
+        commit += " (src/ has uncommitted changes)" if dirty else ""
+    except (OSError, subprocess.CalledProcessError):
+        commit = "?"
+    lines = [
+        "# meshseg segmentation quality",
+        "",
+        f"Produced by `python benchmarks/quality.py{' --quick' if args.quick else ''}`.",
+        "",
+        f"- Machine: {cpu}, {os.cpu_count()} logical cores (shared), {platform.system()} {platform.release()}",
+        f"- Date: {datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}",
+        f"- Python {platform.python_version()}; meshseg {meshseg.__version__} (git {commit}); "
+        f"numpy {ver('numpy')}; trimesh {ver('trimesh')}; scipy {ver('scipy')}; numba {ver('numba')}; "
+        f"pymeshlab {ver('pymeshlab')}",
+        "- Measures (PSB, Chen et al. 2009, `meshseg.metrics.evaluate`): CD cut discrepancy, "
+        "HD Hamming distance with its Rm/Rf parts, RI error = 1 - Rand index, GCE/LCE "
+        "consistency errors. Lower is better for all; 0 is a perfect match. CD is n/a when "
+        "one labelling has no cuts.",
+        "- Seconds are wall time of one call (meshseg after a warm-up call, so numba compile "
+        "time is excluded); the machine is shared, so they are indicative only.",
+        f"- Baselines: *dihedral CC* = connected components of trimesh `face_adjacency` pairs "
+        f"with `face_adjacency_angles` <= {BASELINE_ANGLE:g} deg (scipy); *trimesh facets* = "
+        "`Trimesh.facets` (coplanar groups, trimesh's default tolerance), other faces singletons.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------
+
+
+def section_cad(args, log):
+    rows = []
+    for name, off in cad_models(args.data):
+        v, f, sharp, patch = load_cad(off)
+        ns, np_ = len(np.unique(sharp)), len(np.unique(patch))
+        configs = [
+            ("meshseg LSC off", dict(lsc=False), "sharp"),
+            ("meshseg LSC off, region_angle=None", dict(lsc=False, region_angle=None), "sharp"),
+            ("meshseg LSC on", dict(lsc=True), "patch"),
+            ("meshseg LSC on, region_angle=None", dict(lsc=True, region_angle=None), "patch"),
+        ]
+        for label, kw, gt in configs:
+            s, sec = run_meshseg(v, f, **kw)
+            ref = sharp if gt == "sharp" else patch
+            e = score(v, f, s.labels, [ref])
+            stages = " / ".join(str(c) for c in s.stage_region_counts.values())
+            rows.append([name, len(f), label, f".{gt}.seg", ns if gt == "sharp" else np_, s.n_regions,
+                         stages, *metric_cells(e), f"{sec:.3f}"])
+        for label, lab, sec in baselines(v, f):
+            for gt, ref, n in (("sharp", sharp, ns), ("patch", patch, np_)):
+                e = score(v, f, lab, [ref])
+                rows.append([name, len(f), label, f".{gt}.seg", n, int(e["n_regions"]), "",
+                             *metric_cells(e), f"{sec:.3f}"])
+        log(f"cad {name}")
+    head = ["model", "faces", "method", "truth", "truth regions", "regions", "regions per stage",
+            *METRIC_HEADER, "seconds"]
+    text = [
+        "## 1. CAD B-rep ground truth (clean)",
+        "",
+        "Tessellated STEP parts from the data folder (`groundtruth/`). `.patch.seg` = the B-rep face "
+        "of each triangle; `.sharp.seg` = patches merged across tangent (< 5 deg) boundaries, what a "
+        "normal-based method can see. Default parameters (`tri_angle=20, region_angle=30, "
+        "trim_angle=15, trim_order=3`) unless stated; `region_angle=None` skips stage 2. "
+        "Regions per stage: after triangle merging / region merging / boundary trimming.",
+        "",
+        table(head, rows),
+    ]
+    return "\n".join(text)
+
+
+def section_noisy(args, log):
+    xs = (0.0, 2.0, 5.0, 10.0)
+    seeds = range(1 if args.quick else 3)
+    target = 3.0 if args.quick else 1.5
+    rows, summary = [], []
+    for name, off in cad_models(args.data):
+        v0, f0, sharp0, patch0 = load_cad(off)
+        t = time.perf_counter()
+        v, f = remesh(v0, f0, target)
+        t_remesh = time.perf_counter() - t
+        sharp = transfer_labels(v0, f0, v, f, sharp0)
+        n_truth = len(np.unique(sharp))
+        log(f"noisy {name}: remeshed {len(f0)} -> {len(f)} faces in {t_remesh:.1f} s")
+        for x in xs:
+            runs = {}
+            for seed in seeds if x > 0 else range(1):
+                vn = add_noise(v, f, x, seed)
+                s, sec = run_meshseg(vn, f, lsc=False)
+                results = [("meshseg LSC off", s.labels, sec)] + list(baselines(vn, f))
+                for label, lab, sec in results:
+                    e = score(vn, f, lab, [sharp])
+                    e["seconds"] = sec
+                    runs.setdefault(label, []).append(e)
+            for label, es in runs.items():
+                n = np.array([e["n_regions"] for e in es], float)
+                ri = np.array([e["rand_index_error"] for e in es])
+                mean = {k: float(np.nanmean([e[k] for e in es])) if not all(np.isnan(e[k]) for e in es)
+                        else float("nan") for k in MEASURES}
+                cnt_err = abs(n.mean() - n_truth) / n_truth
+                ok = ""
+                if label.startswith("meshseg") and x in (5.0, 10.0):
+                    ok = "yes" if (cnt_err <= 0.10 and ri.max() <= 0.01) else "**no**"
+                    summary.append((name, x, n_truth, n.mean(), cnt_err, ri.mean(), ri.max(), ok))
+                rng = f"{n.mean():.1f}" + (f" ({int(n.min())}-{int(n.max())})" if len(n) > 1 else "")
+                rows.append([name, len(f), f"{x:g}", len(es), label, n_truth, rng, f"{100 * cnt_err:.1f}%",
+                             *metric_cells(mean), pct(ri.max()), f"{np.mean([e['seconds'] for e in es]):.3f}", ok])
+    head = ["model", "faces", "X %", "seeds", "method", "truth regions (.sharp.seg)", "regions mean (min-max)",
+            "count error", *METRIC_HEADER, "RI error max", "seconds", "target met"]
+    text = [
+        f"## 2. Noisy CAD, remeshed with {remesher_name()}",
+        "",
+        f"Each model of section 1 remeshed to near-uniform triangles (target edge {target:g} % of the "
+        "bounding-box diagonal, 10 iterations, feature angle 20 deg), `.sharp.seg` carried over to "
+        "each new face from the original triangle closest to its centroid (exact point-triangle "
+        "distance, brute force). Then isotropic Gaussian noise per coordinate with "
+        "sigma = X % of the remeshed mean edge length; "
+        f"{len(seeds)} seed(s) (X = 0 is deterministic: 1 run). meshseg with LSC off and otherwise "
+        "default parameters, against the carried-over `.sharp.seg`. Truth regions = distinct "
+        "`.sharp.seg` labels that survived the remesh. Measures are means over seeds. "
+        "Target (issue 5) at X = 5 and 10: region count within 10 % and RI error <= 1 % "
+        "(checked on the mean count and the worst seed's RI error).",
+        "",
+        table(head, rows),
+    ]
+    return "\n".join(text), summary
+
+
+def section_icosahedron(args, log):
+    import meshseg
+
+    xs = (0.0, 5.0, 10.0, 12.3, 20.0)
+    seeds = range(2 if args.quick else 5)
+    v0, f, truth = icosahedron_5120()
+    rows = []
+    for x in xs:
+        per = {"meshseg": []}
+        base = {}
+        for seed in seeds if x > 0 else range(1):
+            v = add_noise(v0, f, x, seed)
+            s, sec = run_meshseg(v, f)
+            counts = [s.stage_region_counts[k] for k in meshseg.STAGES]
+            ris = [score(v, f, s.stage_labels[k], [truth])["rand_index_error"] for k in meshseg.STAGES]
+            e = score(v, f, s.labels, [truth])
+            per["meshseg"].append((counts, ris, e, sec))
+            for label, lab, bsec in baselines(v, f):
+                base.setdefault(label, []).append((score(v, f, lab, [truth]), bsec))
+        c = np.array([r[0] for r in per["meshseg"]], float)
+        ri = np.array([r[1] for r in per["meshseg"]])
+        paper = PAPER_ICOSAHEDRON.get(x)
+        mean_e = {k: float(np.nanmean([r[2][k] for r in per["meshseg"]])) for k in MEASURES}
+        rows.append([f"{x:g}", len(c), "meshseg (default)",
+                     " / ".join(f"{m:.1f}" for m in c.mean(0)),
+                     " / ".join(f"{int(lo)}-{int(hi)}" for lo, hi in zip(c.min(0), c.max(0))),
+                     " / ".join(str(p) for p in paper) if paper else "not given",
+                     " / ".join(pct(r) for r in ri.mean(0)),
+                     *metric_cells(mean_e),
+                     f"{np.mean([r[3] for r in per['meshseg']]):.3f}"])
+        for label, es in base.items():
+            n = np.array([e["n_regions"] for e, _ in es], float)
+            mean_e = {k: float(np.nanmean([e[k] for e, _ in es])) if not all(np.isnan(e[k]) for e, _ in es)
+                      else float("nan") for k in MEASURES}
+            rows.append([f"{x:g}", len(es), label, f"{n.mean():.1f}", f"{int(n.min())}-{int(n.max())}", "",
+                         pct(mean_e["rand_index_error"]), *metric_cells(mean_e), f"{np.mean([s for _, s in es]):.3f}"])
+        log(f"icosahedron X={x}")
+    head = ["X %", "seeds", "method", "regions mean: stage 1 / 2 / 3", "min-max", "paper (stage 1 / 2 / 3)",
+            "RI error per stage (mean)", *METRIC_HEADER, "seconds"]
+    text = [
+        "## 3. The paper's icosahedron, per stage",
+        "",
+        "`trimesh.creation.icosahedron()` subdivided 4 times with `trimesh.remesh.subdivide` (flat, "
+        "not projected: 5,120 triangles, 20 true planar faces). Gaussian vertex noise per coordinate, "
+        "sigma = X % of the mean edge length; X = 0 is one run. meshseg with default parameters "
+        "(LSC on). The measures score the final labels against the 20 true faces. The paper "
+        "(Kim, Yun & Lee 2002) gives stage counts for X = 10 only: 1,256 after triangle merging, "
+        "54 after region merging, 22 after boundary trimming.",
+        "",
+        table(head, rows),
+    ]
+    return "\n".join(text)
+
+
+def section_psb(args, log):
+    import meshseg
+
+    rows = []
+    models = psb_models(args.data)
+    if args.quick:
+        models = sorted(models, key=lambda m: os.path.getsize(m[1]))[:2]
+    for name, off, segs in models:
+        mesh = meshseg.read_mesh(off)
+        v, f = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+        refs = [np.asarray(meshseg.read_labels(p), np.int64) for p in segs]
+        if any(len(r) != len(f) for r in refs):
+            raise ValueError(f"{off}: {len(f)} faces after welding, label counts {sorted({len(r) for r in refs})}")
+        n_h = np.mean([len(np.unique(r)) for r in refs])
+        results = []
+        for label, kw in (("meshseg LSC on", {}), ("meshseg LSC off", dict(lsc=False))):
+            s, sec = run_meshseg(v, f, **kw)
+            results.append((label, s.labels, sec))
+        results += list(baselines(v, f))
+        for label, lab, sec in results:
+            e = score(v, f, lab, refs)
+            rows.append([name, len(f), len(refs), f"{n_h:.1f}", label, int(e["n_regions"]),
+                         *metric_cells(e), f"{sec:.3f}"])
+        # Human-vs-human reference: each human segmentation scored against the others.
+        hh = [score(v, f, refs[i], refs[:i] + refs[i + 1:]) for i in range(len(refs))] if len(refs) > 1 else []
+        if hh:
+            mean_e = {k: float(np.nanmean([e[k] for e in hh])) for k in MEASURES}
+            rows.append([name, len(f), len(refs), f"{n_h:.1f}", "*human vs other humans (mean)*", f"{n_h:.1f}",
+                         *metric_cells(mean_e), ""])
+        log(f"psb {name}")
+    head = ["model", "faces", "human segs", "human regions (mean)", "method", "regions", *METRIC_HEADER, "seconds"]
+    text = [
+        "## 4. Princeton Segmentation Benchmark models",
+        "",
+        "Each labelling scored against every human segmentation of the model and averaged, as PSB "
+        "does. PSB segmentations are semantic parts (limbs, handles), which a surface-normal method "
+        "does not look for: meshseg over-segments smooth organic surfaces into many normal-cone "
+        "regions, so its scores here are poor by design and are reported as they are. The "
+        "*human vs other humans* row is the agreement of the human segmentations among themselves.",
+        "",
+        table(head, rows),
+    ]
+    return "\n".join(text)
+
+
+def section_peers():
+    build = os.path.join(REPO, "benchmarks", "peers", "cgal_segment")
+    note = (
+        "## 5. CGAL peers\n\n"
+        "Not run. Debian's `libcgal-dev` (5.5.1) is installable on this machine but was not "
+        "installed, and the C++ peer program (CGAL variational shape approximation and region "
+        "growing, `benchmarks/peers/`) has not been written yet. "
+    )
+    if os.path.exists(build):
+        note += "(A built `benchmarks/peers/cgal_segment` exists but this script does not call it yet.)"
+    return note + "\n"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--data", default=os.path.join(REPO, "..", "shared", "data"),
+                   help="data folder with groundtruth/ (default: ../shared/data from the repo root)")
+    p.add_argument("--out", default=os.path.join(REPO, "benchmarks", "QUALITY.md"))
+    p.add_argument("--quick", action="store_true",
+                   help="fewer seeds, coarser remeshing, two small PSB models")
+    args = p.parse_args(argv)
+    args.data = os.path.abspath(args.data)
+    if not os.path.isdir(os.path.join(args.data, "groundtruth")):
+        p.error(f"--data {args.data!r} has no groundtruth/ folder")
+
+    t0 = time.perf_counter()
+
+    def log(msg):
+        print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    # Warm up numba so no table's seconds include compilation.
+    import meshseg
+    import trimesh
+
+    box = trimesh.creation.box()
+    for lsc in (True, False):
+        meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), lsc=lsc)
+    log("warm-up done")
+
+    parts = [header_block(args)]
+    parts.append(section_cad(args, log))
+    noisy, summary = section_noisy(args, log)
+    parts.append(section_icosahedron(args, log))
+    parts.append(section_psb(args, log))
+    parts.insert(1, targets_block(args, summary))
+    parts.insert(3, noisy)
+    parts.append(section_peers())
+    with open(args.out, "w") as fh:
+        fh.write("\n".join(parts))
+    log(f"wrote {args.out}")
+    return 0
+
+
+def targets_block(args, noisy_summary):
+    """The issue's quality targets, checked against the tables' numbers."""
+    lines = ["## Issue 5 targets", ""]
+    rows = []
+    for name, off in cad_models(args.data):
+        v, f, sharp, patch = load_cad(off)
+        s, _ = run_meshseg(v, f, lsc=False)
+        e = score(v, f, s.labels, [sharp])
+        if name.startswith("mfcad/"):
+            exact = all(np.isclose(e[k], 0) or np.isnan(e[k]) for k in MEASURES)
+            rows.append([name, "clean, LSC off vs .sharp.seg: exact (all errors 0)",
+                         f"{s.n_regions} vs {len(np.unique(sharp))} regions, RI error {pct(e['rand_index_error'])}",
+                         "yes" if exact else "**no**"])
+        elif name.startswith(("abc/", "brepnet_f360/")):
+            rows.append([name, "clean, LSC off vs .sharp.seg: RI error <= 0.1%",
+                         f"{s.n_regions} vs {len(np.unique(sharp))} regions, RI error {pct(e['rand_index_error'])}",
+                         "yes" if e["rand_index_error"] <= 0.001 else "**no**"])
+    for name, x, n_truth, n_mean, cnt_err, ri_mean, ri_max, ok in noisy_summary:
+        rows.append([name, f"noisy X={x:g}: count within 10%, RI error <= 1%",
+                     f"{n_mean:.1f} vs {n_truth} regions ({100 * cnt_err:.1f}%), RI error mean {pct(ri_mean)}, "
+                     f"max {pct(ri_max)}", ok])
+    lines.append(table(["model", "target", "measured", "met"], rows))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
