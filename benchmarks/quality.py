@@ -380,6 +380,8 @@ def section_cad(args, log):
         configs = [
             ("meshseg LSC off", dict(lsc=False), "sharp"),
             ("meshseg LSC off, region_angle=None", dict(lsc=False, region_angle=None), "sharp"),
+            ("meshseg LSC off, trim_angle=None", dict(lsc=False, trim_angle=None), "sharp"),
+            ("meshseg LSC off, stage 1 only", dict(lsc=False, region_angle=None, trim_angle=None), "sharp"),
             ("meshseg LSC on", dict(lsc=True), "patch"),
             ("meshseg LSC on, region_angle=None", dict(lsc=True, region_angle=None), "patch"),
         ]
@@ -404,7 +406,8 @@ def section_cad(args, log):
         "Tessellated STEP parts from the data folder (`groundtruth/`). `.patch.seg` = the B-rep face "
         "of each triangle; `.sharp.seg` = patches merged across tangent (< 5 deg) boundaries, what a "
         "normal-based method can see. Default parameters (`tri_angle=20, region_angle=30, "
-        "trim_angle=15, trim_order=3`) unless stated; `region_angle=None` skips stage 2. "
+        "trim_angle=15, trim_order=3`) unless stated; `region_angle=None` skips stage 2, `trim_angle=None` "
+        "skips stage 3 (boundary trimming). "
         "Regions per stage: after triangle merging / region merging / boundary trimming.",
         "",
         table(head, rows),
