@@ -109,9 +109,11 @@ class RegionHierarchy:
     def labels_at(self, region_angle) -> np.ndarray:
         """(m,) int64 stage-2 labels for `region_angle` (degrees), first-appearance order."""
         n = self.n_merges_at(region_angle)
-        k = int(self.base_labels.max()) + 1 if self.base_labels.size else 0
-        root = _replay(k, self.merges[:n])
-        return relabel_first_appearance(root[self.base_labels])
+        if not self.base_labels.size:
+            return relabel_first_appearance(self.base_labels)
+        k = int(self.base_labels.max()) + 1
+        merges = np.ascontiguousarray(self.merges[:n], dtype=np.int64).reshape(-1, 2)
+        return _replay_labels(k, merges, np.ascontiguousarray(self.base_labels, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -123,6 +125,62 @@ def _replay(k, merges):
     for r in range(k):
         parent[r] = parent[parent[r]]
     return parent
+
+
+@njit(cache=True)
+def _replay_labels(k, merges, base_labels):
+    """``relabel_first_appearance(_replay(k, merges)[base_labels])`` in one pass."""
+    root = _replay(k, merges)
+    rank = -np.ones(k, dtype=np.int64)
+    out = np.empty(base_labels.shape[0], dtype=np.int64)
+    nxt = 0
+    for f in range(base_labels.shape[0]):
+        r = root[base_labels[f]]
+        if rank[r] < 0:
+            rank[r] = nxt
+            nxt += 1
+        out[f] = rank[r]
+    return out
+
+
+@njit(cache=True)
+def _region_pairs(k, labels, face_pairs):
+    """Adjacent region pairs ``(a, b)``, ``a < b``, each once, grouped by ``a``.
+
+    Bucketed by ``a`` and deduplicated with a marker (no sort); within a
+    bucket the order is the face-pair order, which the greedy run does not
+    depend on.
+    """
+    p = face_pairs.shape[0]
+    cnt = np.zeros(k + 1, dtype=np.int64)
+    for i in range(p):
+        x = labels[face_pairs[i, 0]]
+        y = labels[face_pairs[i, 1]]
+        if x != y:
+            cnt[min(x, y) + 1] += 1
+    for r in range(k):
+        cnt[r + 1] += cnt[r]
+    hi = np.empty(cnt[k], dtype=np.int64)
+    pos = cnt[:k].copy()
+    for i in range(p):
+        x = labels[face_pairs[i, 0]]
+        y = labels[face_pairs[i, 1]]
+        if x != y:
+            lo = min(x, y)
+            hi[pos[lo]] = max(x, y)
+            pos[lo] += 1
+    mark = -np.ones(k, dtype=np.int64)
+    out = np.empty((cnt[k], 2), dtype=np.int64)
+    q = 0
+    for a in range(k):
+        for i in range(cnt[a], cnt[a + 1]):
+            b = hi[i]
+            if mark[b] != a:
+                mark[b] = a
+                out[q, 0] = a
+                out[q, 1] = b
+                q += 1
+    return out[:q]
 
 
 def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
@@ -146,15 +204,7 @@ def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
     """
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     k = int(labels.max()) + 1
-    la = labels[face_pairs[:, 0]]
-    lb = labels[face_pairs[:, 1]]
-    cross = la != lb
-    rp = np.stack([np.minimum(la[cross], lb[cross]), np.maximum(la[cross], lb[cross])], axis=1)
-    if rp.shape[0]:
-        key = rp[:, 0] * k + rp[:, 1]
-        key = np.unique(key)
-        rp = np.stack([key // k, key % k], axis=1)
-    rp = np.ascontiguousarray(rp, dtype=np.int64).reshape(-1, 2)
+    rp = _region_pairs(k, labels, np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2))
     sign = np.where(flip, -1.0, 1.0) if unoriented else np.ones(labels.shape[0])
     merges, dots = _greedy(
         k,
