@@ -943,11 +943,54 @@ def _face_within(f, faces, mark, dist, stamp, lim):
 
 
 @njit(cache=True)
-def _shortest(src, dst, region, lim, nball, vertices, labels, e_off, e_faces,
+def _heap_push(hk, hi, size, key, idx):
+    """Push ``(key, idx)`` onto the binary min-heap ``hk, hi`` of `size` entries."""
+    j = size
+    while j > 0:
+        parent = (j - 1) // 2
+        if hk[parent] < key or (hk[parent] == key and hi[parent] < idx):
+            break
+        hk[j] = hk[parent]
+        hi[j] = hi[parent]
+        j = parent
+    hk[j] = key
+    hi[j] = idx
+    return size + 1
+
+
+@njit(cache=True)
+def _heap_pop(hk, hi, size):
+    """Remove the root of the heap; returns the new size (the root is read before)."""
+    size -= 1
+    key = hk[size]
+    idx = hi[size]
+    j = 0
+    while True:
+        c = 2 * j + 1
+        if c >= size:
+            break
+        if c + 1 < size and (hk[c + 1] < hk[c] or (hk[c + 1] == hk[c] and hi[c + 1] < hi[c])):
+            c += 1
+        if key < hk[c] or (key == hk[c] and idx < hi[c]):
+            break
+        hk[j] = hk[c]
+        hi[j] = hi[c]
+        j = c
+    if size > 0:
+        hk[j] = key
+        hi[j] = idx
+    return size
+
+
+@njit(cache=True)
+def _shortest(src, dst, region, lim, bound, nball, vertices, labels, e_off, e_faces,
               vadj_off, vadj_nbr, vadj_edge, mark, dist, stamp, queue, loc):
     """Dijkstra from `src` to `dst` over edges of `region`'s faces inside the ball.
 
-    Returns (length, edge ids of the path); length is inf when unreachable.
+    Returns (length, edge ids of the path); length is inf when `dst` is
+    unreachable or at least `bound` away. Vertices are settled by increasing
+    (distance, position in the ball), the order of a linear scan that keeps
+    the first minimum, so ties resolve the same way whatever the heap does.
     """
     for i in range(nball):
         loc[queue[i]] = i
@@ -955,16 +998,22 @@ def _shortest(src, dst, region, lim, nball, vertices, labels, e_off, e_faces,
     done = np.zeros(nball, dtype=np.bool_)
     pe = -np.ones(nball, dtype=np.int64)
     pv = -np.ones(nball, dtype=np.int64)
+    hk = np.empty(4 * nball + 4, dtype=np.float64)
+    hi = np.empty(4 * nball + 4, dtype=np.int64)
     dd[loc[src]] = 0.0
+    size = _heap_push(hk, hi, 0, 0.0, loc[src])
     target = loc[dst]
-    while True:
-        best = np.inf
-        u = -1
-        for i in range(nball):
-            if not done[i] and dd[i] < best:
-                best = dd[i]
-                u = i
-        if u < 0 or u == target:
+    found = False
+    while size > 0:
+        best = hk[0]
+        u = hi[0]
+        size = _heap_pop(hk, hi, size)
+        if done[u] or best != dd[u]:
+            continue
+        if best >= bound:
+            break
+        if u == target:
+            found = True
             break
         done[u] = True
         vu = queue[u]
@@ -983,7 +1032,12 @@ def _shortest(src, dst, region, lim, nball, vertices, labels, e_off, e_faces,
                 dd[lw] = nd
                 pe[lw] = e
                 pv[lw] = u
-    if dd[target] == np.inf:
+                if nd < bound:
+                    if size >= hk.shape[0]:
+                        hk = np.concatenate((hk, np.empty(hk.shape[0], dtype=np.float64)))
+                        hi = np.concatenate((hi, np.empty(hi.shape[0], dtype=np.int64)))
+                    size = _heap_push(hk, hi, size, nd, lw)
+    if not found:
         return np.inf, np.zeros(0, dtype=np.int64)
     k = 0
     i = target
@@ -1013,15 +1067,19 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
         detour += _edge_len(vertices, dv[i], dv[i + 1])
     src = dv[0]
     dst = dv[dv.shape[0] - 1]
-    la, pa = _shortest(src, dst, ra, order + 1, nball, vertices, labels, e_off, e_faces,
+    # Only a path shorter than the detour counts, and `rb`'s only when it is
+    # shorter than `ra`'s: each search stops at its bound.
+    limit = detour * (1.0 - 1e-9)
+    la, pa = _shortest(src, dst, ra, order + 1, limit, nball, vertices, labels, e_off, e_faces,
                        vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc)
-    lb, pb = _shortest(src, dst, rb, order + 1, nball, vertices, labels, e_off, e_faces,
-                       vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc)
+    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), nball, vertices, labels, e_off,
+                       e_faces, vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue,
+                       vloc)
     if lb < la:
         x, y, lp, path = rb, ra, lb, pb
     else:
         x, y, lp, path = ra, rb, la, pa
-    if not lp < detour * (1.0 - 1e-9):
+    if not lp < limit:
         return False
     stamp[0] += 1
     ps = stamp[0]
