@@ -18,11 +18,22 @@ pairs) and fast. Each region keeps
 * a bounding cone of its normals (axis, half-angle): when the two cones
   together span at most ``tri_angle`` the merge is accepted outright, and
   triangles whose cone distance to the other region is small are skipped;
-* its **spherical convex hull**, the planar hull of the normals' gnomonic
-  projection onto the tangent plane at one of its normals: for a query
-  normal and a set inside a cap narrower than 90 degrees, the set lies
-  within the query's cap of radius ``tri_angle`` exactly when all hull
-  vertices do, because such caps are convex.
+* its member list;
+* once needed, its **spherical convex hull**, the planar hull of the
+  normals' gnomonic projection onto the tangent plane at the root's normal:
+  for a query normal and a set inside a cap narrower than 90 degrees, the
+  set lies within the query's cap of radius ``tri_angle`` exactly when all
+  hull vertices do, because such caps are convex.
+
+Hulls are lazy. When the cones cannot decide, each side offers its hull
+vertices, or its members when it has at most `MEMBERS_MAX` triangles, or
+else a hull built now from its members; from then on the region keeps its
+hull up to date (merged with the other side's hull or members), together
+with the tight cone around it (centre the mean of the hull vertices,
+radius the largest angle to them). A region without a hull grows its cone
+as the smallest cone holding both merged cones. Any superset of the hull
+vertices drawn from the region gives the same largest angle, so the
+choice changes no decision.
 
 A hull point is dropped only when the floating-point orientation test puts
 it on or to the right of its neighbours' chord, so rounding can move the
@@ -36,6 +47,12 @@ one.
 for ``tri_angle < 90`` (oriented) and ``tri_angle < 45`` (unoriented, where
 the orientation of a merged region is then forced by any one pair); larger
 thresholds fall back to the all-pairs check.
+
+The merge loop is bound by memory latency, not arithmetic: pairs come in
+angle order, i.e. from all over the mesh. So parent and parity share one
+word (``link = 2 * parent + parity``), a region's cone, size, hull slot and
+member-list tail share one 64-byte record, and the loop prefetches the
+links, records and member-list tails of the pairs `PREFETCH` steps ahead.
 """
 
 from __future__ import annotations
@@ -43,7 +60,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ._validate import check_angle, check_bool, check_mesh
 from .adjacency import build_topology
@@ -51,6 +71,14 @@ from .geometry import face_geometry, pair_dots
 from .labels import relabel_first_appearance
 
 __all__ = ["merge_triangles"]
+
+# Regions of up to this many triangles are checked member by member; a
+# larger one gets a hull the first time a cone test cannot decide.
+MEMBERS_MAX = 8
+# How many pairs ahead the merge loop prefetches.
+PREFETCH = 8
+# Initial hull pool rows (it grows when full).
+POOL_MIN = 1024
 
 
 def merge_triangles(vertices, faces, *, tri_angle=20.0, lsc=True, unoriented=False):
@@ -212,8 +240,72 @@ def _angle(a, b):
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 
 
+@intrinsic
+def _prefetch(typingctx, arr, idx):
+    """Ask the CPU to start loading the cache line of ``arr[idx, 0, ...]``.
+
+    A hint only (LLVM's ``llvm.prefetch``, read, high locality): it never
+    faults and changes no result.
+    """
+    if not isinstance(arr, types.Array) or not isinstance(idx, types.Integer):
+        return None
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        zero = context.get_constant(types.intp, 0)
+        i = context.cast(builder, args[1], idxty, types.intp)
+        ptr = cgutils.get_item_pointer2(
+            context,
+            builder,
+            ary.data,
+            cgutils.unpack_tuple(builder, ary.shape),
+            cgutils.unpack_tuple(builder, ary.strides),
+            aryty.layout,
+            [i] + [zero] * (aryty.ndim - 1),
+            wraparound=False,
+            boundscheck=False,
+        )
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
-def _brute_min_dot(normals, parent, parity, nxt, head_a, head_b, flip_b, absolute):
+def _root(link, x):
+    """Root of x and x's parity to it; ``link[x] = 2 * parent + parity``.
+
+    Parent and parity share one word, so a step of the walk is one memory
+    access. Path compression on the way back.
+    """
+    r = x
+    p = 0
+    v = link[r]
+    while (v >> 1) != r:
+        p ^= v & 1
+        r = v >> 1
+        v = link[r]
+    y = x
+    py = p
+    v = link[y]
+    while (v >> 1) != r:
+        nx = v >> 1
+        pn = py ^ (v & 1)
+        link[y] = (r << 1) | py
+        y = nx
+        py = pn
+        v = link[y]
+    return r, p
+
+
+@njit(cache=True)
+def _brute_min_dot(normals, link, nxt, head_a, head_b, flip_b, absolute):
     """Smallest dot over all member pairs of two regions.
 
     Oriented by the regions' frames (B's reversed when `flip_b`), or the
@@ -222,11 +314,11 @@ def _brute_min_dot(normals, parent, parity, nxt, head_a, head_b, flip_b, absolut
     best = 2.0
     fa = head_a
     while fa >= 0:
-        _, pa = _find(parent, parity, fa)
+        _, pa = _root(link, fa)
         sa = -1.0 if pa else 1.0
         fb = head_b
         while fb >= 0:
-            _, pb = _find(parent, parity, fb)
+            _, pb = _root(link, fb)
             sb = -1.0 if (pb ^ flip_b) else 1.0
             d = _dot(
                 normals[fa, 0], normals[fa, 1], normals[fa, 2],
@@ -242,41 +334,23 @@ def _brute_min_dot(normals, parent, parity, nxt, head_a, head_b, flip_b, absolut
 
 
 @njit(cache=True)
-def _scan_min_dot(normals, parent, parity, ra, rb, flip_b):
-    """`_brute_min_dot` without member lists: finds the members by a full scan.
-
-    Used only for near-ties, whose probability is of the order of 1e-9 per
-    check, so the O(m) scan costs nothing on average.
-    """
-    m = normals.shape[0]
-    na = 0
-    nb = 0
-    ia = np.empty(m, dtype=np.int64)
-    ib = np.empty(m, dtype=np.int64)
-    for f in range(m):
-        r, _ = _find(parent, parity, f)
-        if r == ra:
-            ia[na] = f
-            na += 1
-        elif r == rb:
-            ib[nb] = f
-            nb += 1
-    best = 2.0
-    for i in range(na):
-        fa = ia[i]
-        _, pa = _find(parent, parity, fa)
-        sa = -1.0 if pa else 1.0
-        for j in range(nb):
-            fb = ib[j]
-            _, pb = _find(parent, parity, fb)
-            sb = -1.0 if (pb ^ flip_b) else 1.0
-            d = _dot(
-                normals[fa, 0], normals[fa, 1], normals[fa, 2],
-                normals[fb, 0], normals[fb, 1], normals[fb, 2],
-            ) * (sa * sb)
-            if d < best:
-                best = d
-    return best
+def _members(normals, link, nxt, r, sign, unoriented, out, n0):
+    """Write the unit normals of region r's members, in r's frame times
+    `sign`, to ``out[n0:]``; returns the new count."""
+    n = n0
+    f = r
+    while f >= 0:
+        s = sign
+        if unoriented:
+            _, pf = _root(link, f)
+            if pf:
+                s = -s
+        out[n, 0] = s * normals[f, 0]
+        out[n, 1] = s * normals[f, 1]
+        out[n, 2] = s * normals[f, 2]
+        n += 1
+        f = nxt[f]
+    return n
 
 
 @njit(cache=True)
@@ -379,50 +453,213 @@ def _inside(pool, s, k, x, y):
 
 
 @njit(cache=True)
-def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull):
+def _project(buf, sx, sy, n0, n1, bas):
+    """Gnomonic projection of ``buf[n0:n1]`` at ``bas[0:3]`` onto the basis
+    ``bas[3:6]``, ``bas[6:9]`` of its tangent plane."""
+    for i in range(n0, n1):
+        q0 = buf[i, 0]
+        q1 = buf[i, 1]
+        q2 = buf[i, 2]
+        h = q0 * bas[0] + q1 * bas[1] + q2 * bas[2]
+        sx[i] = (q0 * bas[3] + q1 * bas[4] + q2 * bas[5]) / h
+        sy[i] = (q0 * bas[6] + q1 * bas[7] + q2 * bas[8]) / h
+
+
+@njit(cache=True)
+def _set_basis(normals, r, bas):
+    bas[0] = normals[r, 0]
+    bas[1] = normals[r, 1]
+    bas[2] = normals[r, 2]
+    u0, u1, u2, w0, w1, w2 = _basis(normals[r])
+    bas[3] = u0
+    bas[4] = u1
+    bas[5] = u2
+    bas[6] = w0
+    bas[7] = w1
+    bas[8] = w2
+
+
+@njit(cache=True)
+def _store_hull(pool, top, link, ri, rf, r, buf, sx, sy, sh, k):
+    """Make ``buf[sh[:k]]`` region r's hull, and its cone the tight one.
+
+    Returns the pool (reallocated when full) and its new top.
+    """
+    if k > ri[r, 3]:
+        if top + 2 * k > pool.shape[0]:
+            # Compact the live hulls; grow the pool if still short.
+            m = link.shape[0]
+            live = 0
+            for x in range(m):
+                if (link[x] >> 1) == x and x != r and ri[x, 2] > 0:
+                    live += ri[x, 3]
+            newcap = pool.shape[0]
+            while live + 2 * k > newcap // 2:
+                newcap *= 2
+            npool = np.empty((newcap, 5))
+            t2 = 0
+            for x in range(m):
+                if (link[x] >> 1) == x and x != r and ri[x, 2] > 0:
+                    s = ri[x, 1]
+                    for i in range(ri[x, 2]):
+                        for j in range(5):
+                            npool[t2 + i, j] = pool[s + i, j]
+                    ri[x, 1] = t2
+                    t2 += ri[x, 3]
+            pool = npool
+            top = t2
+        ri[r, 1] = top
+        ri[r, 3] = 2 * k
+        top += 2 * k
+    s0 = ri[r, 1]
+    # The tight cone: centre at the mean of the hull vertices, radius the
+    # largest angle to them (the cap then holds the hull, hence every member).
+    m0 = 0.0
+    m1 = 0.0
+    m2 = 0.0
+    for i in range(k):
+        src = sh[i]
+        pool[s0 + i, 0] = buf[src, 0]
+        pool[s0 + i, 1] = buf[src, 1]
+        pool[s0 + i, 2] = buf[src, 2]
+        pool[s0 + i, 3] = sx[src]
+        pool[s0 + i, 4] = sy[src]
+        m0 += buf[src, 0]
+        m1 += buf[src, 1]
+        m2 += buf[src, 2]
+    ri[r, 2] = k
+    nrm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    m0 /= nrm
+    m1 /= nrm
+    m2 /= nrm
+    chord = 0.0
+    for i in range(k):
+        e0 = pool[s0 + i, 0] - m0
+        e1 = pool[s0 + i, 1] - m1
+        e2 = pool[s0 + i, 2] - m2
+        cd = e0 * e0 + e1 * e1 + e2 * e2
+        if cd > chord:
+            chord = cd
+    rf[r, 0] = m0
+    rf[r, 1] = m1
+    rf[r, 2] = m2
+    rf[r, 3] = 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(chord))) + 1e-12
+    return pool, top
+
+
+@njit(cache=True)
+def _merge_cones(rf, w, cl, r2):
+    """Grow region w's cone to the smallest one covering it and the cone
+    (cl, r2)."""
+    cw0 = rf[w, 0]
+    cw1 = rf[w, 1]
+    cw2 = rf[w, 2]
+    r1 = rf[w, 3]
+    cx = cw1 * cl[2] - cw2 * cl[1]
+    cy = cw2 * cl[0] - cw0 * cl[2]
+    cz = cw0 * cl[1] - cw1 * cl[0]
+    gap = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), cw0 * cl[0] + cw1 * cl[1] + cw2 * cl[2])
+    if gap + r2 <= r1:
+        return
+    if gap + r1 <= r2:
+        rf[w, 0] = cl[0]
+        rf[w, 1] = cl[1]
+        rf[w, 2] = cl[2]
+        rf[w, 3] = r2
+        return
+    r = 0.5 * (gap + r1 + r2)
+    t = r - r1  # rotate cw towards cl by t along their great circle
+    s_g = math.sin(gap)
+    wa = math.sin(gap - t) / s_g
+    wb = math.sin(t) / s_g
+    n0 = wa * cw0 + wb * cl[0]
+    n1 = wa * cw1 + wb * cl[1]
+    n2 = wa * cw2 + wb * cl[2]
+    nrm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    rf[w, 0] = n0 / nrm
+    rf[w, 1] = n1 / nrm
+    rf[w, 2] = n2 / nrm
+    rf[w, 3] = r + 1e-12
+
+
+def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=None, prefetch=None):
+    """Allocate the per-region state (numpy, so that large arrays get huge
+    pages where the OS offers them) and run `_lsc_kernel`."""
+    if members_max is None:
+        members_max = MEMBERS_MAX
+    if prefetch is None:
+        prefetch = PREFETCH
     m = normals.shape[0]
-    parent = np.arange(m)
-    parity = np.zeros(m, dtype=np.int64)
-    # Per-region records, one cache line each, since regions are visited in
-    # angle order, i.e. all over the mesh: cone axis (in the frame of the
-    # region root) and radius; size, hull start, hull length, hull capacity.
-    rf = np.empty((m, 4))
+    link = np.arange(0, 2 * m, 2, dtype=np.int64)
+    nxt = np.full(m, -1, dtype=np.int32)
+    # One 64-byte record per region, aligned to a cache line: cone axis and
+    # radius (float64), then size, hull start, hull length (0: no hull),
+    # hull capacity and member-list tail (int32).
+    raw = np.empty(8 * m + 8)
+    off = (-raw.ctypes.data % 64) // 8
+    rec = raw[off : off + 8 * m].reshape(m, 8)
+    rf = rec[:, :4]
     rf[:, :3] = normals
     rf[:, 3] = 0.0
-    ri = np.empty((m, 4), dtype=np.int64)
+    ri = rec.view(np.int32)[:, 8:16]
     ri[:, 0] = 1
-    ri[:, 1] = np.arange(m)
-    ri[:, 2] = 1
-    ri[:, 3] = 1
-    # Member lists, for the all-pairs check (without hulls); roots head them.
-    nl_ = m if not use_hull else 1
-    nxt = -np.ones(nl_, dtype=np.int64)
-    tail = np.arange(nl_)
-    # Hulls: region r's hull vertices are pool[s: s + len] with columns 0-2
-    # the unit vectors in r's frame and 3-4 their gnomonic projection at the
-    # root's own normal (a member, so every member is within tri_angle of it).
-    cap = max(1024, m + m // 2) if use_hull else 1
-    pool = np.empty((cap, 5))
-    if use_hull:
-        pool[:m, :3] = normals
-        pool[:m, 3:] = 0.0
-    top = m
-    buf = np.empty((64, 3))
-    sx = np.empty(64)
-    sy = np.empty(64)
-    so = np.empty(64, dtype=np.int64)
-    sh = np.empty(129, dtype=np.int64)
+    ri[:, 1:4] = 0
+    ri[:, 4] = np.arange(m, dtype=np.int32)
+    pool = np.empty((max(POOL_MIN, m // 2) if use_hull else 1, 5))
+    roots, flip = _lsc_kernel(
+        normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, link, nxt, rf, ri, pool
+    )
+    return roots, flip
+
+
+@njit(cache=True)
+def _lsc_kernel(
+    normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, link, nxt, rf, ri, pool
+):
+    m = normals.shape[0]
+    top = 0
+    cap = 64
+    buf = np.empty((cap, 3))
+    sx = np.empty(cap)
+    sy = np.empty(cap)
+    so = np.empty(cap, dtype=np.int64)
+    sh = np.empty(2 * cap + 1, dtype=np.int64)
+    pa_ = np.empty((cap, 3))
+    pb_ = np.empty((cap, 3))
+    bas = np.empty(9)
     ca = np.empty(3)
     cb = np.empty(3)
-    cw = np.empty(3)
     cl = np.empty(3)
     near = 1e-9  # decisions this close to cos_t are re-checked pair by pair
     margin = 1e-9  # radians of slack on cone bounds
-    for p in range(pairs.shape[0]):
+    npairs = pairs.shape[0]
+    for p in range(npairs):
+        # Pairs come in angle order, i.e. from all over the mesh: start the
+        # memory loads of later pairs now (their links, then the records of
+        # the regions the links point to), so that they overlap.
+        q = p + 3 * prefetch
+        if q < npairs:
+            _prefetch(link, pairs[q, 0])
+            _prefetch(link, pairs[q, 1])
+        q = p + 2 * prefetch
+        if q < npairs:
+            for e in range(2):
+                x = link[pairs[q, e]] >> 1
+                _prefetch(link, x)
+                _prefetch(rf, x)
+        q = p + prefetch
+        if q < npairs:
+            for e in range(2):
+                x = link[link[pairs[q, e]] >> 1] >> 1
+                _prefetch(nxt, ri[x, 4])
+                if use_hull:
+                    _prefetch(normals, x)
+                    if ri[x, 2] > 0 and ri[x, 1] < pool.shape[0]:
+                        _prefetch(pool, ri[x, 1])
         f = pairs[p, 0]
         g = pairs[p, 1]
-        ra, pa = _find(parent, parity, f)
-        rb, pb = _find(parent, parity, g)
+        ra, pa = _root(link, f)
+        rb, pb = _root(link, g)
         if ra == rb:
             continue
         # Orientation of B's frame relative to A's: forced by the visited pair.
@@ -434,8 +671,9 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull):
             )
             flip_b = pa ^ pb ^ (1 if d < 0 else 0)
         sb = -1.0 if flip_b else 1.0
-        single = ri[ra, 0] == 1 and ri[rb, 0] == 1
-        if single:
+        na = ri[ra, 0]
+        nb = ri[rb, 0]
+        if na == 1 and nb == 1:
             accept = True  # the pair itself is within tri_angle
         else:
             for j in range(3):
@@ -444,31 +682,70 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull):
             if _angle(ca, cb) + rf[ra, 3] + rf[rb, 3] <= theta - margin:
                 accept = True
             elif not use_hull:
-                accept = (
-                    _brute_min_dot(normals, parent, parity, nxt, ra, rb, flip_b, unoriented) >= cos_t
-                )
+                accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, unoriented) >= cos_t
             else:
-                # Hull against hull, skipping points the other cone clears.
+                # Each side's candidate points: its hull when it has one, its
+                # members when it is small, else a hull built now (and kept).
+                need = max(na, nb)
+                if need > pa_.shape[0]:
+                    pa_ = np.empty((2 * need, 3))
+                    pb_ = np.empty((2 * need, 3))
+                if need > cap:
+                    cap = 2 * need
+                    buf = np.empty((cap, 3))
+                    sx = np.empty(cap)
+                    sy = np.empty(cap)
+                    so = np.empty(cap, dtype=np.int64)
+                    sh = np.empty(2 * cap + 1, dtype=np.int64)
+                kab = 0
+                for side in range(2):
+                    r = ra if side == 0 else rb
+                    s = 1.0 if side == 0 else sb
+                    out = pa_ if side == 0 else pb_
+                    if ri[r, 2] == 0 and ri[r, 0] > members_max:
+                        n = _members(normals, link, nxt, r, 1.0, unoriented, buf, 0)
+                        _set_basis(normals, r, bas)
+                        _project(buf, sx, sy, 0, n, bas)
+                        k = _chain(sx, sy, n, so, sh)
+                        pool, top = _store_hull(pool, top, link, ri, rf, r, buf, sx, sy, sh, k)
+                    if ri[r, 2] > 0:
+                        s0 = ri[r, 1]
+                        k = ri[r, 2]
+                        for i in range(k):
+                            out[i, 0] = s * pool[s0 + i, 0]
+                            out[i, 1] = s * pool[s0 + i, 1]
+                            out[i, 2] = s * pool[s0 + i, 2]
+                    else:
+                        k = _members(normals, link, nxt, r, s, unoriented, out, 0)
+                    if side == 0:
+                        kab = k
+                ka = kab
+                kb = k
+                # Hull against hull, skipping points the other cone clears
+                # (the cones may have just been tightened).
+                for j in range(3):
+                    ca[j] = rf[ra, j]
+                    cb[j] = sb * rf[rb, j]
                 lim_a = theta - rf[rb, 3] - margin  # x passes if angle(x, cb) <= lim_a
                 lim_b = theta - rf[ra, 3] - margin
                 ca_lim = math.cos(lim_a) if lim_a > 0 else 2.0
                 cb_lim = math.cos(lim_b) if lim_b > 0 else 2.0
+                kk = 0
+                for j in range(kb):
+                    if _dot(pb_[j, 0], pb_[j, 1], pb_[j, 2], ca[0], ca[1], ca[2]) < cb_lim:
+                        pb_[kk, 0] = pb_[j, 0]
+                        pb_[kk, 1] = pb_[j, 1]
+                        pb_[kk, 2] = pb_[j, 2]
+                        kk += 1
                 best = 2.0
-                sa0 = ri[ra, 1]
-                sb0 = ri[rb, 1]
-                for i in range(ri[ra, 2]):
-                    x0 = pool[sa0 + i, 0]
-                    x1 = pool[sa0 + i, 1]
-                    x2 = pool[sa0 + i, 2]
+                for i in range(ka):
+                    x0 = pa_[i, 0]
+                    x1 = pa_[i, 1]
+                    x2 = pa_[i, 2]
                     if _dot(x0, x1, x2, cb[0], cb[1], cb[2]) >= ca_lim:
                         continue
-                    for j in range(ri[rb, 2]):
-                        y0 = sb * pool[sb0 + j, 0]
-                        y1 = sb * pool[sb0 + j, 1]
-                        y2 = sb * pool[sb0 + j, 2]
-                        if _dot(y0, y1, y2, ca[0], ca[1], ca[2]) >= cb_lim:
-                            continue
-                        d = _dot(x0, x1, x2, y0, y1, y2)
+                    for j in range(kk):
+                        d = _dot(x0, x1, x2, pb_[j, 0], pb_[j, 1], pb_[j, 2])
                         if d < best:
                             best = d
                     if best < cos_t - near:
@@ -478,155 +755,85 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull):
                 elif best >= cos_t + near:
                     accept = True
                 else:
-                    accept = _scan_min_dot(normals, parent, parity, ra, rb, flip_b) >= cos_t
+                    accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, False) >= cos_t
         if not accept:
             continue
         # ---- merge: the smaller region (l) joins the larger (w) ----
         # B's frame is A's times sb, and so is A's in B's.
-        if ri[ra, 0] >= ri[rb, 0]:
+        if na >= nb:
             w, l = ra, rb
         else:
             w, l = rb, ra
-        l_single = ri[l, 0] == 1
-        parent[l] = w
-        parity[l] = flip_b
-        ri[w, 0] += ri[l, 0]
-        if not use_hull:
-            nxt[tail[w]] = l
-            tail[w] = tail[l]
-        if not use_hull:
-            # Grow the cone to cover both (the hull path tightens it instead).
-            for j in range(3):
-                cw[j] = rf[w, j]
-                cl[j] = sb * rf[l, j]
-            gap = _angle(cw, cl)
-            r1 = rf[w, 3]
-            r2 = rf[l, 3]
-            if gap + r2 <= r1:
-                pass
-            elif gap + r1 <= r2:
-                for j in range(3):
-                    rf[w, j] = cl[j]
-                rf[w, 3] = r2
-            else:
-                r = 0.5 * (gap + r1 + r2)
-                t = r - r1  # rotate cw towards cl by t along their great circle
-                s_g = math.sin(gap)
-                wa = math.sin(gap - t) / s_g
-                wb = math.sin(t) / s_g
-                nrm = 0.0
-                for j in range(3):
-                    rf[w, j] = wa * cw[j] + wb * cl[j]
-                    nrm += rf[w, j] * rf[w, j]
-                nrm = math.sqrt(nrm)
-                for j in range(3):
-                    rf[w, j] /= nrm
-                rf[w, 3] = r + 1e-12
-            continue
-        # Hull of the merged region, projected at w's root normal.
-        u0, u1, u2, w0, w1, w2 = _basis(normals[w])
-        c0 = normals[w, 0]
-        c1 = normals[w, 1]
-        c2 = normals[w, 2]
         nw = ri[w, 2]
-        s0 = ri[w, 1]
-        if l_single and nw >= 3:
-            # A single triangle joining: usually inside the hull already.
-            q0 = sb * normals[l, 0]
-            q1 = sb * normals[l, 1]
-            q2 = sb * normals[l, 2]
-            h = q0 * c0 + q1 * c1 + q2 * c2
-            qx = (q0 * u0 + q1 * u1 + q2 * u2) / h
-            qy = (q0 * w0 + q1 * w1 + q2 * w2) / h
-            if _inside(pool, s0, nw, qx, qy):
-                continue
         nl = ri[l, 2]
-        n = nw + nl
-        if n > buf.shape[0]:
-            buf = np.empty((2 * n, 3))
-            sx = np.empty(2 * n)
-            sy = np.empty(2 * n)
-            so = np.empty(2 * n, dtype=np.int64)
-            sh = np.empty(4 * n + 1, dtype=np.int64)
-        for i in range(nw):
-            for j in range(3):
-                buf[i, j] = pool[s0 + i, j]
-            sx[i] = pool[s0 + i, 3]
-            sy[i] = pool[s0 + i, 4]
-        s1 = ri[l, 1]
-        for i in range(nl):
-            q0 = sb * pool[s1 + i, 0]
-            q1 = sb * pool[s1 + i, 1]
-            q2 = sb * pool[s1 + i, 2]
-            buf[nw + i, 0] = q0
-            buf[nw + i, 1] = q1
-            buf[nw + i, 2] = q2
-            h = q0 * c0 + q1 * c1 + q2 * c2
-            sx[nw + i] = (q0 * u0 + q1 * u1 + q2 * u2) / h
-            sy[nw + i] = (q0 * w0 + q1 * w1 + q2 * w2) / h
-        k = _chain(sx, sy, n, so, sh)
-        if k > ri[w, 3]:
-            if top + 2 * k > pool.shape[0]:
-                # Compact the live hulls; grow the pool if still short.
-                live = 0
-                for r in range(m):
-                    if parent[r] == r and r != w:
-                        live += ri[r, 3]
-                newcap = pool.shape[0]
-                while live + 2 * k > newcap // 2:
-                    newcap *= 2
-                npool = np.empty((newcap, 5))
-                t2 = 0
-                for r in range(m):
-                    if parent[r] == r and r != w:
-                        for i in range(ri[r, 2]):
-                            for j in range(5):
-                                npool[t2 + i, j] = pool[ri[r, 1] + i, j]
-                        ri[r, 1] = t2
-                        t2 += ri[r, 3]
-                pool = npool
-                top = t2
-            ri[w, 1] = top
-            ri[w, 3] = 2 * k
-            top += 2 * k
-        s0 = ri[w, 1]
-        # Write the hull, and the tight cone around it: centre at the mean of
-        # the hull vertices, radius the largest angle to them (the cap then
-        # holds the hull, hence every member).
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        for i in range(k):
-            src = sh[i]
-            pool[s0 + i, 0] = buf[src, 0]
-            pool[s0 + i, 1] = buf[src, 1]
-            pool[s0 + i, 2] = buf[src, 2]
-            pool[s0 + i, 3] = sx[src]
-            pool[s0 + i, 4] = sy[src]
-            m0 += buf[src, 0]
-            m1 += buf[src, 1]
-            m2 += buf[src, 2]
-        ri[w, 2] = k
-        nrm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
-        m0 /= nrm
-        m1 /= nrm
-        m2 /= nrm
-        chord = 0.0
-        for i in range(k):
-            e0 = pool[s0 + i, 0] - m0
-            e1 = pool[s0 + i, 1] - m1
-            e2 = pool[s0 + i, 2] - m2
-            cd = e0 * e0 + e1 * e1 + e2 * e2
-            if cd > chord:
-                chord = cd
-        rf[w, 0] = m0
-        rf[w, 1] = m1
-        rf[w, 2] = m2
-        rf[w, 3] = 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(chord))) + 1e-12
+        k = -1  # the merged hull's size; -1: no hull, or w's unchanged
+        hull_path = use_hull and (nw > 0 or nl > 0)
+        if hull_path:
+            # The merged hull, projected at w's root normal. A region without
+            # a hull contributes its members (before l is linked to w, so
+            # that member parities are still relative to their own roots).
+            _set_basis(normals, w, bas)
+            n = ri[w, 0] + ri[l, 0]
+            if n > cap:
+                cap = 2 * n
+                buf = np.empty((cap, 3))
+                sx = np.empty(cap)
+                sy = np.empty(cap)
+                so = np.empty(cap, dtype=np.int64)
+                sh = np.empty(2 * cap + 1, dtype=np.int64)
+            inside = False
+            if nw >= 3 and ri[l, 0] == 1:
+                # A single triangle joining: usually inside the hull already.
+                q0 = sb * normals[l, 0]
+                q1 = sb * normals[l, 1]
+                q2 = sb * normals[l, 2]
+                h = q0 * bas[0] + q1 * bas[1] + q2 * bas[2]
+                qx = (q0 * bas[3] + q1 * bas[4] + q2 * bas[5]) / h
+                qy = (q0 * bas[6] + q1 * bas[7] + q2 * bas[8]) / h
+                inside = _inside(pool, ri[w, 1], nw, qx, qy)
+            if not inside:
+                if nw > 0:
+                    s0 = ri[w, 1]
+                    for i in range(nw):
+                        for j in range(3):
+                            buf[i, j] = pool[s0 + i, j]
+                        sx[i] = pool[s0 + i, 3]
+                        sy[i] = pool[s0 + i, 4]
+                    n = nw
+                else:
+                    n = _members(normals, link, nxt, w, 1.0, unoriented, buf, 0)
+                    _project(buf, sx, sy, 0, n, bas)
+                n0 = n
+                if nl > 0:
+                    s1 = ri[l, 1]
+                    for i in range(nl):
+                        buf[n + i, 0] = sb * pool[s1 + i, 0]
+                        buf[n + i, 1] = sb * pool[s1 + i, 1]
+                        buf[n + i, 2] = sb * pool[s1 + i, 2]
+                    n += nl
+                else:
+                    n = _members(normals, link, nxt, l, sb, unoriented, buf, n)
+                _project(buf, sx, sy, n0, n, bas)
+                k = _chain(sx, sy, n, so, sh)
+        else:
+            cl[0] = sb * rf[l, 0]
+            cl[1] = sb * rf[l, 1]
+            cl[2] = sb * rf[l, 2]
+            r2 = rf[l, 3]
+        link[l] = (w << 1) | flip_b
+        ri[w, 0] += ri[l, 0]
+        nxt[ri[w, 4]] = l
+        ri[w, 4] = ri[l, 4]
+        if hull_path:
+            if k >= 0:
+                pool, top = _store_hull(pool, top, link, ri, rf, w, buf, sx, sy, sh, k)
+        else:
+            # Grow the cone to cover both (a hull tightens it instead).
+            _merge_cones(rf, w, cl, r2)
     roots = np.empty(m, dtype=np.int64)
     flip = np.zeros(m, dtype=np.bool_)
     for f in range(m):
-        r, p = _find(parent, parity, f)
+        r, p = _root(link, f)
         roots[f] = r
         flip[f] = p == 1
     return roots, flip
