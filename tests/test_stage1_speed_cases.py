@@ -27,7 +27,14 @@ from meshseg.triangle_merging import merge_triangles, triangle_merging_kernel
 
 # (MEMBERS_MAX, PREFETCH, POOL_MIN): hulls for every region / never a hull
 # for small meshes; no prefetch / far prefetch; a pool that must grow.
-KNOBS = [(0, 0, 1), (0, 8, 4), (3, 1, 2), (10**9, 8, 1024), (tm.MEMBERS_MAX, tm.PREFETCH, 1)]
+KNOBS = [
+    (0, 0, 1),
+    (0, 8, 4),
+    (3, 1, 2),
+    (64, 2, 1),
+    (10**9, 8, 1024),
+    (tm.MEMBERS_MAX, tm.PREFETCH, 1),
+]
 
 
 @contextmanager
@@ -61,13 +68,30 @@ def test_stage1_equals_naive_whatever_the_knobs(mesh, tri_angle, unoriented, k):
 
 @pytest.mark.parametrize("x, tri_angle", [(0.5, 30.0), (2.0, 20.0), (5.0, 20.0), (12.0, 10.0), (5.0, 40.0)])
 @pytest.mark.parametrize("k", KNOBS)
-def test_sphere_regions_of_hundreds_of_faces_equal_naive(x, tri_angle, k):
-    # Low noise gives regions of hundreds of triangles: hulls built from many
-    # members (the sorted branch of the chain), long merge sequences and, with
-    # a tiny pool, repeated compaction.
+def test_noisy_sphere_equals_naive(x, tri_angle, k):
+    # Long merge sequences and, with a tiny pool, repeated compaction.
     v, f = noisy_sphere(3, x, seed=int(10 * x + tri_angle))
     with knobs(*k):
         got = merge_triangles(v, f, tri_angle=tri_angle)
+    np.testing.assert_array_equal(got, naive.triangle_merging(v, f, tri_angle, True, False))
+
+
+@pytest.mark.parametrize("sigma, tri_angle", [(0.01, 20.0), (0.05, 20.0), (0.02, 8.0)])
+@pytest.mark.parametrize("k", KNOBS)
+def test_curved_grid_regions_of_hundreds_of_faces_equal_naive(sigma, tri_angle, k):
+    # A gently curved noisy grid: regions of hundreds of triangles, so hulls
+    # are built from many members (the sorted branch of the chain).
+    n = 30
+    xs, ys = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
+    rng = np.random.default_rng(int(1000 * sigma + tri_angle))
+    z = 0.01 * (xs - n / 2) ** 2 + rng.normal(scale=sigma, size=xs.shape)
+    v = np.stack([xs.ravel(), ys.ravel(), z.ravel()], axis=1)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    f = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    with knobs(*k):
+        got = merge_triangles(v, f, tri_angle=tri_angle)
+    assert np.bincount(got).max() >= 100
     np.testing.assert_array_equal(got, naive.triangle_merging(v, f, tri_angle, True, False))
 
 
