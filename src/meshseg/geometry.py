@@ -16,7 +16,10 @@ triangle 1e-6 high over a unit edge still has a trustworthy normal.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 __all__ = [
     "SLIVER_TOL",
@@ -46,24 +49,56 @@ def face_geometry(vertices, faces):
     degenerate : (m,) bool
         Faces without a usable normal (see the module notes).
     """
-    a = vertices[faces[:, 0]]
-    e1 = vertices[faces[:, 1]] - a
-    e2 = vertices[faces[:, 2]] - a
-    cross = np.cross(e1, e2)
-    twice_area = np.sqrt(np.einsum("ij,ij->i", cross, cross))
-    e3 = e2 - e1
-    longest_sq = np.maximum(
-        np.maximum(np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e2, e2)),
-        np.einsum("ij,ij->i", e3, e3),
-    )
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if faces.shape[0] == 0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool)
     diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    degenerate = (twice_area <= SLIVER_TOL * longest_sq) | (
-        longest_sq <= (TINY_TOL * diag) ** 2
-    )
-    normals = np.zeros_like(cross)
-    ok = ~degenerate
-    normals[ok] = cross[ok] / twice_area[ok, None]
-    return normals, 0.5 * twice_area, degenerate
+    return _face_geometry(vertices, faces, (TINY_TOL * diag) ** 2)
+
+
+@njit(cache=True)
+def _face_geometry(vertices, faces, tiny_sq):
+    # One pass over the faces. The rounding is that of the numpy expressions
+    # this replaces, so the normals are unchanged bit for bit: ``np.cross``,
+    # ``einsum("ij,ij->i", x, x)`` (which sums a row as (x0^2 + x2^2) + x1^2)
+    # and a true division by the length.
+    m = faces.shape[0]
+    normals = np.zeros((m, 3))
+    areas = np.empty(m)
+    degenerate = np.empty(m, dtype=np.bool_)
+    for i in range(m):
+        a = faces[i, 0]
+        b = faces[i, 1]
+        c = faces[i, 2]
+        a0 = vertices[a, 0]
+        a1 = vertices[a, 1]
+        a2 = vertices[a, 2]
+        e10 = vertices[b, 0] - a0
+        e11 = vertices[b, 1] - a1
+        e12 = vertices[b, 2] - a2
+        e20 = vertices[c, 0] - a0
+        e21 = vertices[c, 1] - a1
+        e22 = vertices[c, 2] - a2
+        c0 = e11 * e22 - e12 * e21
+        c1 = e12 * e20 - e10 * e22
+        c2 = e10 * e21 - e11 * e20
+        twice = math.sqrt((c0 * c0 + c2 * c2) + c1 * c1)
+        e30 = e20 - e10
+        e31 = e21 - e11
+        e32 = e22 - e12
+        l1 = (e10 * e10 + e12 * e12) + e11 * e11
+        l2 = (e20 * e20 + e22 * e22) + e21 * e21
+        l3 = (e30 * e30 + e32 * e32) + e31 * e31
+        longest = max(max(l1, l2), l3)
+        deg = twice <= SLIVER_TOL * longest or longest <= tiny_sq
+        degenerate[i] = deg
+        areas[i] = 0.5 * twice
+        if not deg:
+            normals[i, 0] = c0 / twice
+            normals[i, 1] = c1 / twice
+            normals[i, 2] = c2 / twice
+    return normals, areas, degenerate
 
 
 def pair_dots(normals, pairs, *, unoriented=False):

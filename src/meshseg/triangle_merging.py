@@ -67,7 +67,7 @@ from numba.extending import intrinsic
 
 from ._validate import check_angle, check_bool, check_mesh
 from .adjacency import build_topology
-from .geometry import face_geometry, pair_dots
+from .geometry import face_geometry
 from .labels import relabel_first_appearance
 
 __all__ = ["merge_triangles"]
@@ -131,30 +131,138 @@ def triangle_merging_kernel(normals, degenerate, face_pairs, tri_angle, lsc, uno
         Faces whose normal is reversed to agree with their region (only
         ever set when `unoriented`).
     """
-    pairs = face_pairs
-    if pairs.shape[0]:
-        ok = ~(degenerate[pairs[:, 0]] | degenerate[pairs[:, 1]])
-        pairs = pairs[ok]
-    dots = pair_dots(normals, pairs, unoriented=unoriented)
     cos_t = math.cos(math.radians(tri_angle))
-    keep = dots >= cos_t
-    pairs = np.ascontiguousarray(pairs[keep])
-    dots = np.ascontiguousarray(dots[keep])
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    pairs, dots = _candidates(
+        normals,
+        np.ascontiguousarray(degenerate, dtype=np.bool_),
+        np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2),
+        cos_t,
+        unoriented,
+    )
     m = normals.shape[0]
     if not lsc:
         return _components(m, pairs, normals, unoriented)
-    # Increasing angle = decreasing dot; the stable sort keeps the (i, j)
-    # order of face_pairs among equal dots (D2).
-    order = np.argsort(-dots, kind="stable")
     use_hull = tri_angle < (45.0 if unoriented else 90.0)
     return _lsc_merge(
         normals,
-        pairs[order],
+        pairs[_angle_order(dots)] if pairs.shape[0] > 1 else pairs,
         cos_t,
         math.radians(tri_angle),
         unoriented,
         use_hull,
     )
+
+
+@njit(cache=True)
+def _candidates(normals, degenerate, face_pairs, cos_t, unoriented):
+    """The pairs of non-degenerate faces within the angle, and their dots.
+
+    The dot is `meshseg.geometry.pair_dots`'s, term by term in the same
+    order, so the rounding is the same.
+    """
+    n = face_pairs.shape[0]
+    pairs = np.empty((n, 2), dtype=np.int64)
+    dots = np.empty(n)
+    k = 0
+    for i in range(n):
+        a = face_pairs[i, 0]
+        b = face_pairs[i, 1]
+        if degenerate[a] or degenerate[b]:
+            continue
+        d = normals[a, 0] * normals[b, 0] + normals[a, 1] * normals[b, 1] + normals[a, 2] * normals[b, 2]
+        if unoriented:
+            d = abs(d)
+        if d >= cos_t:
+            pairs[k, 0] = a
+            pairs[k, 1] = b
+            dots[k] = d
+            k += 1
+    return pairs[:k], dots[:k]
+
+
+def _angle_order(dots):
+    """``np.argsort(-dots, kind="stable")``, faster.
+
+    Each dot becomes a uint64 key: the float's order-preserving bits
+    (decreasing dot), less the smallest, shifted right just enough to leave
+    room for the position below them. Positions make the keys distinct, so
+    numpy's fast unstable sort serves; runs whose shifted bits tie (dots
+    within 2**shift units of each other) are then reordered by the exact
+    dot, stably.
+    """
+    keys, shift, pbits = _order_keys(dots)
+    keys.sort()
+    return _order_from_keys(keys, shift, pbits, dots)
+
+
+@njit(cache=True)
+def _order_keys(dots):
+    n = dots.shape[0]
+    bits = dots.view(np.uint64)
+    top = np.uint64(1) << np.uint64(63)
+    keys = np.empty(n, dtype=np.uint64)
+    lo = ~np.uint64(0)
+    hi = np.uint64(0)
+    for i in range(n):
+        b = bits[i]
+        if dots[i] == 0.0:
+            b = np.uint64(0)  # -0.0 ties with 0.0
+        # Increasing in the float; then complemented: increasing angle.
+        u = ~b if (b & top) else (b | top)
+        k = ~u
+        keys[i] = k
+        if k < lo:
+            lo = k
+        if k > hi:
+            hi = k
+    pbits = 1
+    while (np.uint64(1) << np.uint64(pbits)) < np.uint64(n):
+        pbits += 1
+    span = hi - lo
+    shift = 0
+    room = np.uint64(64 - pbits)
+    while (span >> np.uint64(shift)) >> room:
+        shift += 1
+    for i in range(n):
+        keys[i] = (((keys[i] - lo) >> np.uint64(shift)) << np.uint64(pbits)) | np.uint64(i)
+    return keys, shift, pbits
+
+
+@njit(cache=True)
+def _order_from_keys(keys, shift, pbits, dots):
+    n = keys.shape[0]
+    mask = (np.uint64(1) << np.uint64(pbits)) - np.uint64(1)
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[i] = np.int64(keys[i] & mask)
+    if shift == 0:
+        return order  # the keys hold the exact order
+    pb = np.uint64(pbits)
+    i = 0
+    while i < n:
+        hi = keys[i] >> pb
+        j = i + 1
+        while j < n and (keys[j] >> pb) == hi:
+            j += 1
+        if j - i > 1:
+            # Positions ascend within the run: a stable sort on -dot gives
+            # (decreasing dot, position).
+            if j - i <= 16:
+                for a in range(i + 1, j):
+                    x = order[a]
+                    b = a - 1
+                    while b >= i and dots[order[b]] < dots[x]:
+                        order[b + 1] = order[b]
+                        b -= 1
+                    order[b + 1] = x
+            else:
+                run = order[i:j].copy()
+                sub = np.argsort(-dots[run], kind="mergesort")
+                for a in range(j - i):
+                    order[i + a] = run[sub[a]]
+        i = j
+    return order
 
 
 # --------------------------------------------------------------------------
