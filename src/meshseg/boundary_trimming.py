@@ -413,10 +413,19 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     fp = topo.face_pairs
     pair_angle = np.degrees(np.arccos(np.clip(pair_dots(normals, fp), -1.0, 1.0)))
     pair_angle[degenerate[fp[:, 0]] | degenerate[fp[:, 1]]] = np.nan
+    # Walk records of the previous pass, found by their first directed edge.
+    walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int64)
+    prev = _no_walks()
     for _ in range(MAX_PASSES):
         coff, cverts, cedges, cpair, seg, junction, partner = _chains_of(
             v, lab, topo, vadj, angle, border_fixed=True
         )
+        nc = cpair.shape[0]
+        first = cverts[coff[:-1]]
+        cyclic = (first == cverts[coff[1:] - 1]) & ~junction[first]
+        pred = _chain_preds(coff, cverts, seg, partner)
+        rec = -np.ones((cverts.shape[0], 2, 5), dtype=np.int64)
+        keys = -np.ones((cverts.shape[0], 2), dtype=np.int64)
         k = int(lab.max()) + 1
         nb_off, nb_ids, on_border = _region_neighbours(coff, cedges, cpair, edge_len, k)
         on_boundary = np.zeros(n, dtype=np.bool_)
@@ -426,13 +435,20 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
         changed = _trim_pass(
             rough, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
-            vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, junction,
-            partner, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
+            vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, cyclic, pred,
+            nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
             work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
-            work.fmark, work.fvis, work.emark, work.stamp,
+            work.fmark, work.fvis, work.emark, work.stamp, work.tmark, work.tdist, work.tqueue,
+            work.touch, work.clock, rec, keys, walk_at, *prev[:-1],
         )
         if changed == 0:
             break
+        old_keys = prev[-1]
+        walk_at[old_keys[old_keys >= 0]] = -1
+        hit = np.flatnonzero(keys.reshape(-1) >= 0)
+        walk_at[keys.reshape(-1)[hit]] = hit
+        chain_of = np.repeat(np.arange(nc), np.diff(coff))
+        prev = (coff, cverts, seg, cpair, cyclic, chain_of, rec, keys.reshape(-1))
     return split_connected(lab, topo.face_pairs)
 
 
@@ -460,6 +476,14 @@ def _rough_regions(labels, face_pairs, pair_angle, k):
     return mean >= ROUGH_ANGLE
 
 
+def _no_walks():
+    """The previous-pass walk data before the first pass: no chains, no walks."""
+    e = np.zeros(0, dtype=np.int64)
+    return (np.zeros(1, dtype=np.int64), e, np.zeros(0, dtype=np.bool_),
+            np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.bool_), e,
+            np.zeros((0, 2, 5), dtype=np.int64), e)
+
+
 class _Work:
     """Scratch arrays reused across passes; stamps avoid clearing them."""
 
@@ -474,6 +498,12 @@ class _Work:
         self.fvis = np.zeros(m, dtype=np.int64)
         self.emark = np.zeros(e, dtype=np.int64)
         self.stamp = np.zeros(1, dtype=np.int64)
+        # Change tracking across passes (see `_trim_pass`).
+        self.tmark = np.zeros(n, dtype=np.int64)
+        self.tdist = np.zeros(n, dtype=np.int64)
+        self.tqueue = np.zeros(n, dtype=np.int64)
+        self.touch = -np.ones(n, dtype=np.int64)
+        self.clock = np.zeros(1, dtype=np.int64)
 
 
 def _topology(faces, n, topology):
@@ -1055,13 +1085,52 @@ def _shortest(src, dst, region, lim, bound, nball, vertices, labels, e_off, e_fa
 
 
 @njit(cache=True)
+def _touch(fs, nf, faces, depth, vadj_off, vadj_nbr, mark, dist, queue, stamp, touch, clock):
+    """Record a label change of faces ``fs[:nf]``: a new `clock` tick on every vertex
+    within `depth` mesh edges of them (multi-source breadth-first search)."""
+    clock[0] += 1
+    t = clock[0]
+    stamp[0] += 1
+    st = stamp[0]
+    tail = 0
+    for i in range(nf):
+        for k in range(3):
+            v = faces[fs[i], k]
+            if mark[v] != st:
+                mark[v] = st
+                dist[v] = 0
+                queue[tail] = v
+                tail += 1
+    head = 0
+    while head < tail:
+        u = queue[head]
+        head += 1
+        touch[u] = t
+        du = dist[u]
+        if du >= depth:
+            continue
+        for i in range(vadj_off[u], vadj_off[u + 1]):
+            w = vadj_nbr[i]
+            if mark[w] != st:
+                mark[w] = st
+                dist[w] = du + 1
+                queue[tail] = w
+                tail += 1
+
+
+@njit(cache=True)
 def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edges,
                 e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, dirty, vmark, vdist,
-                vloc, queue, fmark, fvis, emark, stamp, ball_stamp):
-    """D7b: move the faces enclosed by the detour and the shorter shortest path."""
+                vloc, queue, fmark, fvis, emark, stamp, ball_stamp, reach, tmark, tdist, tqueue,
+                touch, clock):
+    """D7b: move the faces enclosed by the detour and the shorter shortest path.
+
+    Returns 1 when faces moved, 0 when the removal fails and -1 when it
+    failed on a vertex changed earlier in the pass (it is retried next pass).
+    """
     for v in dv:
         if dirty[v]:
-            return False
+            return -1
     detour = 0.0
     for i in range(dv.shape[0] - 1):
         detour += _edge_len(vertices, dv[i], dv[i + 1])
@@ -1080,7 +1149,7 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
     else:
         x, y, lp, path = ra, rb, la, pa
     if not lp < limit:
-        return False
+        return 0
     stamp[0] += 1
     ps = stamp[0]
     for e in path:
@@ -1103,14 +1172,14 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
             if labels[g] != x or fmark[g] == es:
                 continue
             if nm >= cap or not _face_within(g, faces, vmark, vdist, ball_stamp, order + 1):
-                return False
+                return 0
             fmark[g] = es
             stack[ns] = g
             members[nm] = g
             ns += 1
             nm += 1
     if nm == 0:
-        return False
+        return 0
     while ns > 0:
         ns -= 1
         f = stack[ns]
@@ -1123,7 +1192,7 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
                 if g == f or labels[g] != x or fmark[g] == es:
                     continue
                 if nm >= cap or not _face_within(g, faces, vmark, vdist, ball_stamp, order + 1):
-                    return False
+                    return 0
                 fmark[g] = es
                 stack[ns] = g
                 members[nm] = g
@@ -1132,7 +1201,7 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
     for i in range(nm):
         for k in range(3):
             if dirty[faces[members[i], k]]:
-                return False
+                return -1
     # The faces of x bordering the enclosed set must stay connected without it.
     na = 0
     first_a = -1
@@ -1154,7 +1223,7 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
         vs = stamp[0]
         big = np.empty(nball * 8 + 8, dtype=np.int64)
         if not _face_within(first_a, faces, vmark, vdist, ball_stamp, order + 2):
-            return False
+            return 0
         fvis[first_a] = vs
         big[0] = first_a
         nbig = 1
@@ -1173,20 +1242,22 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
                     if not _face_within(g, faces, vmark, vdist, ball_stamp, order + 2):
                         continue
                     if nbig >= big.shape[0]:
-                        return False
+                        return 0
                     fvis[g] = vs
                     if fmark[g] == as_:
                         found += 1
                     big[nbig] = g
                     nbig += 1
         if found < na:
-            return False
+            return 0
     for i in range(nm):
         f = members[i]
         labels[f] = y
         for k in range(3):
             dirty[faces[f, k]] = True
-    return True
+    _touch(members, nm, faces, reach, vadj_off, vadj_nbr, tmark, tdist, tqueue, stamp, touch,
+           clock)
+    return 1
 
 
 @njit(cache=True)
@@ -1283,7 +1354,8 @@ def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_n
 
 @njit(cache=True)
 def _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
-                  order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp):
+                  order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp, reach,
+                  tmark, tdist, tqueue, touch, clock):
     """Small regions join a neighbour (D8, extended). Returns the number absorbed.
 
     A region is small when it lies within `order` mesh edges of one of its
@@ -1345,6 +1417,8 @@ def _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, 
             labels[f] = s
             for j in range(3):
                 dirty[faces[f, j]] = True
+        _touch(reg_faces[reg_off[r]:], reg_off[r + 1] - reg_off[r], faces, reach, vadj_off,
+               vadj_nbr, tmark, tdist, tqueue, stamp, touch, clock)
         gone[r] = True
         reg_dirty[r] = True
         for i in range(nb_off[r], nb_off[r + 1]):
@@ -1354,14 +1428,82 @@ def _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, 
 
 
 @njit(cache=True)
+def _chain_preds(coff, cverts, seg, partner):
+    """``pred[c, end]``: the predecessors ``(p0, p1)`` of a walk starting at that chain end.
+
+    They are the segment-vertices next to the junction on the chains that
+    continue either region's loop there (-1: none); see `_trim_pass`.
+    """
+    nc = coff.shape[0] - 1
+    pred = -np.ones((nc, 2, 2), dtype=np.int64)
+    for c in range(nc):
+        for end in range(2):
+            p0 = -1
+            p1 = -1
+            for side in range(2):
+                q = partner[c, end, side]
+                if q >= 0:
+                    pv = _pred_vertex(q, coff, cverts, seg)
+                    if p0 < 0:
+                        p0 = pv
+                    elif pv != p0:
+                        p1 = pv
+            pred[c, end, 0] = p0
+            pred[c, end, 1] = p1
+    return pred
+
+
+@njit(cache=True)
+def _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po, plen, pcyc, pbwd, piv,
+                 width, at_end):
+    """Whether a walk from walk position `iv` reads the chain data a previous walk read.
+
+    The previous walk (from `piv` on the previous pass's chain) saw `width`
+    positions after its start and stopped at the last one: at a vertex
+    outside the ball (or its start again), or past the chain's end when
+    `at_end`. The new walk reads the same when it sees the same vertices and
+    segment-vertex flags and stops at the same offset.
+    """
+    for i in range(1, width + 1):
+        t = iv + i
+        exists = not (t - iv > length or (not cyc and t > length))
+        if i == width and at_end:
+            return not exists
+        if not exists:
+            return False
+        cp = _cpos(t, length, cyc, bwd)
+        pcp = _cpos(piv + i, plen, pcyc, pbwd)
+        if cverts[o + cp] != pcverts[po + pcp]:
+            return False
+        if i < width and seg[o + cp] != pseg[po + pcp]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
-               vadj_edge, coff, cverts, cedges, cpair, seg, junction, partner, nb_off,
-               nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty,
-               vmark, vdist, vloc, queue, rmark, fmark, fvis, emark, stamp):
-    """One trimming pass: small regions, then noisy parts. Returns the number of changes."""
+               vadj_edge, coff, cverts, cedges, cpair, seg, cyclic, pred, nb_off, nb_ids,
+               on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty, vmark, vdist,
+               vloc, queue, rmark, fmark, fvis, emark, stamp, tmark, tdist, tqueue, touch, clock,
+               rec, keys, walk_at, pcoff, pcverts, pseg, pcpair, pcyclic, pchain, prec):
+    """One trimming pass: small regions, then noisy parts. Returns the number of changes.
+
+    Walks that cannot succeed are skipped. ``rec[p, bwd]`` records the walk
+    from chain position `p` in that direction: ``(time, width, at_end, P0,
+    P1)``, `time` being the `clock` at which it failed without meeting a
+    vertex changed in its pass (-1: it did not) and `width` how many chain
+    positions it read after its start. Such a walk reads only its
+    predecessors, those chain positions and the labels within ``order + 2``
+    edges of its start. The walk from the same vertex along the same
+    boundary edge (``walk_at[key]``, `key` from `keys`, into the previous
+    pass's `prec`) that reads the same chain data, with no face within that
+    distance changed since (`touch`, kept by `_touch` with one edge of
+    margin), fails the same way: it is skipped and inherits the record.
+    """
+    reach = order + 3
     changed = _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
                             reg_faces, order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue,
-                            rmark, stamp)
+                            rmark, stamp, reach, tmark, tdist, tqueue, touch, clock)
     nc = cpair.shape[0]
     for c in range(nc):
         ra = cpair[c, 0]
@@ -1370,10 +1512,11 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
             continue
         o = coff[c]
         length = coff[c + 1] - o - 1
-        cyc = cverts[o] == cverts[o + length] and not junction[cverts[o]]
+        cyc = cyclic[c]
         npos = length if cyc else length + 1
         sv = np.empty(npos, dtype=np.int64)
         for bwd in (False, True):
+            b = 1 if bwd else 0
             k = 0
             for t in range(npos):
                 if seg[o + _cpos(t, length, cyc, bwd)]:
@@ -1384,25 +1527,44 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
             n_start = k if cyc else k - 1
             for j in range(n_start):
                 iv = sv[j]
-                vv = cverts[o + _cpos(iv, length, cyc, bwd)]
-                if dirty[vv]:
-                    continue
+                pos = o + _cpos(iv, length, cyc, bwd)
+                vv = cverts[pos]
                 p0 = -1
                 p1 = -1
                 if cyc or j > 0:
                     p0 = cverts[o + _cpos(sv[(j - 1) % k], length, cyc, bwd)]
                 else:
-                    end = 1 if bwd else 0
-                    for side in range(2):
-                        q = partner[c, end, side]
-                        if q >= 0:
-                            pv = _pred_vertex(q, coff, cverts, seg)
-                            if p0 < 0:
-                                p0 = pv
-                            elif pv != p0:
-                                p1 = pv
+                    p0 = pred[c, b, 0]
+                    p1 = pred[c, b, 1]
                 if p0 < 0:
                     continue
+                # The walk's first boundary edge, directed away from `vv`.
+                nxt = cverts[o + _cpos(iv + 1, length, cyc, bwd)]
+                e1 = cedges[o + _cpos(iv + 1, length, cyc, bwd)] if bwd else cedges[pos]
+                key = 2 * e1 + (0 if vv < nxt else 1)
+                keys[pos, b] = key
+                r = walk_at[key]
+                if r >= 0:
+                    pp = r // 2
+                    pb = r % 2
+                    last = prec[pp, pb, 0]
+                    pc = pchain[pp]
+                    if (last >= 0 and touch[vv] <= last and prec[pp, pb, 2] < 2
+                            and prec[pp, pb, 3] == p0 and prec[pp, pb, 4] == p1
+                            and pcpair[pc, 0] == ra and pcpair[pc, 1] == rb):
+                        po = pcoff[pc]
+                        plen = pcoff[pc + 1] - po - 1
+                        pcyc = pcyclic[pc]
+                        piv = _cpos(pp - po, plen, pcyc, pb == 1)
+                        if _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po,
+                                        plen, pcyc, pb == 1, piv, prec[pp, pb, 1],
+                                        prec[pp, pb, 2] == 1):
+                            for i in range(5):
+                                rec[pos, b, i] = prec[pp, pb, i]
+                            continue
+                if dirty[vv]:
+                    continue
+                start_clock = clock[0]
                 stamp[0] += 1
                 bs = stamp[0]
                 _ball(vv, order, vadj_off, vadj_nbr, vmark, vdist, bs, queue)
@@ -1411,9 +1573,15 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
                 nseg = 0
                 t = iv
                 done = False
+                clean = True
+                at_end = 0
                 while not done:
                     t += 1
-                    if t - iv > length or (not cyc and t > length):
+                    if t - iv > length:
+                        at_end = 2
+                        break
+                    if not cyc and t > length:
+                        at_end = 1
                         break
                     cp = _cpos(t, length, cyc, bwd)
                     w = cverts[o + cp]
@@ -1446,10 +1614,19 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
                             de[i] = cedges[o + _cpos(iv + i + 1, length, cyc, bwd)]
                         else:
                             de[i] = cedges[o + _cpos(iv + i, length, cyc, bwd)]
-                    if _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels,
-                                   face_edges, e_off, e_faces, vadj_off, vadj_nbr, vadj_edge,
-                                   dirty, vmark, vdist, vloc, queue, fmark, fvis, emark,
-                                   stamp, bs):
+                    res = _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels,
+                                      face_edges, e_off, e_faces, vadj_off, vadj_nbr, vadj_edge,
+                                      dirty, vmark, vdist, vloc, queue, fmark, fvis, emark,
+                                      stamp, bs, reach, tmark, tdist, tqueue, touch, clock)
+                    if res == 1:
                         changed += 1
                         done = True
+                    elif res < 0:
+                        clean = False
+                if clean and not done:
+                    rec[pos, b, 0] = start_clock
+                    rec[pos, b, 1] = t - iv
+                    rec[pos, b, 2] = at_end
+                    rec[pos, b, 3] = p0
+                    rec[pos, b, 4] = p1
     return changed
