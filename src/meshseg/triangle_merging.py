@@ -146,7 +146,7 @@ def triangle_merging_kernel(normals, degenerate, face_pairs, tri_angle, lsc, uno
     use_hull = tri_angle < (45.0 if unoriented else 90.0)
     return _lsc_merge(
         normals,
-        pairs[_angle_order(dots)] if pairs.shape[0] > 1 else pairs,
+        _take_rows(pairs, _angle_order(dots)),
         cos_t,
         math.radians(tri_angle),
         unoriented,
@@ -179,6 +179,16 @@ def _candidates(normals, degenerate, face_pairs, cos_t, unoriented):
             dots[k] = d
             k += 1
     return pairs[:k], dots[:k]
+
+
+@njit(cache=True)
+def _take_rows(pairs, order):
+    """``pairs[order]`` (numpy's fancy indexing of rows is slower)."""
+    out = np.empty((order.shape[0], 2), dtype=np.int64)
+    for i in range(order.shape[0]):
+        out[i, 0] = pairs[order[i], 0]
+        out[i, 1] = pairs[order[i], 1]
+    return out
 
 
 def _angle_order(dots):
