@@ -439,7 +439,8 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
             nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
             work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
             work.fmark, work.fvis, work.emark, work.stamp, work.tmark, work.tdist, work.tqueue,
-            work.touch, work.clock, rec, keys, walk_at, *prev[:-1],
+            work.touch, work.clock, work.sdd, work.sint, work.hk, work.hi, rec, keys, walk_at,
+            *prev[:-1],
         )
         if changed == 0:
             break
@@ -504,6 +505,11 @@ class _Work:
         self.tqueue = np.zeros(n, dtype=np.int64)
         self.touch = -np.ones(n, dtype=np.int64)
         self.clock = np.zeros(1, dtype=np.int64)
+        # Shortest-path state (see `_shortest`); the heap grows if it must.
+        self.sdd = np.zeros(n, dtype=np.float64)
+        self.sint = np.zeros((4, n), dtype=np.int64)
+        self.hk = np.zeros(n + 64, dtype=np.float64)
+        self.hi = np.zeros(n + 64, dtype=np.int64)
 
 
 def _topology(faces, n, topology):
@@ -1013,75 +1019,78 @@ def _heap_pop(hk, hi, size):
 
 
 @njit(cache=True)
-def _shortest(src, dst, region, lim, bound, nball, vertices, labels, e_off, e_faces,
-              vadj_off, vadj_nbr, vadj_edge, mark, dist, stamp, queue, loc):
+def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, vadj_off, vadj_nbr,
+              vadj_edge, mark, dist, ball_stamp, queue, loc, stamp, sdd, sint, hk, hi):
     """Dijkstra from `src` to `dst` over edges of `region`'s faces inside the ball.
 
-    Returns (length, edge ids of the path); length is inf when `dst` is
-    unreachable or at least `bound` away. Vertices are settled by increasing
-    (distance, position in the ball), the order of a linear scan that keeps
-    the first minimum, so ties resolve the same way whatever the heap does.
+    The ball is ``queue[:nball]`` with ``loc`` its inverse and `mark`,
+    `dist` marked by `ball_stamp`. Returns (length, edge ids of the path);
+    length is inf when `dst` is unreachable or at least `bound` away.
+    Vertices are settled by increasing (distance, position in the ball),
+    the order of a linear scan that keeps the first minimum, so ties resolve
+    the same way whatever the heap does. The per-vertex state (`sdd`;
+    `sint` rows: stamp, settled stamp, edge and vertex towards `src`) is
+    valid where stamped with this call's stamp, so nothing is cleared.
     """
-    for i in range(nball):
-        loc[queue[i]] = i
-    dd = np.full(nball, np.inf)
-    done = np.zeros(nball, dtype=np.bool_)
-    pe = -np.ones(nball, dtype=np.int64)
-    pv = -np.ones(nball, dtype=np.int64)
-    hk = np.empty(4 * nball + 4, dtype=np.float64)
-    hi = np.empty(4 * nball + 4, dtype=np.int64)
-    dd[loc[src]] = 0.0
+    stamp[0] += 1
+    ds = stamp[0]
+    sst = sint[0]
+    sdone = sint[1]
+    spe = sint[2]
+    spv = sint[3]
+    sst[src] = ds
+    sdd[src] = 0.0
+    spe[src] = -1
+    spv[src] = -1
     size = _heap_push(hk, hi, 0, 0.0, loc[src])
-    target = loc[dst]
     found = False
     while size > 0:
         best = hk[0]
-        u = hi[0]
+        vu = queue[hi[0]]
         size = _heap_pop(hk, hi, size)
-        if done[u] or best != dd[u]:
+        if sdone[vu] == ds or best != sdd[vu]:
             continue
         if best >= bound:
             break
-        if u == target:
+        if vu == dst:
             found = True
             break
-        done[u] = True
-        vu = queue[u]
+        sdone[vu] = ds
         for j in range(vadj_off[vu], vadj_off[vu + 1]):
             w = vadj_nbr[j]
-            if mark[w] != stamp or dist[w] > lim:
+            if mark[w] != ball_stamp or dist[w] > lim:
                 continue
-            lw = loc[w]
-            if done[lw]:
+            if sdone[w] == ds:
                 continue
             e = vadj_edge[j]
             if not _edge_touches(e, region, e_off, e_faces, labels):
                 continue
-            nd = dd[u] + _edge_len(vertices, vu, w)
-            if nd < dd[lw]:
-                dd[lw] = nd
-                pe[lw] = e
-                pv[lw] = u
+            nd = best + _edge_len(vertices, vu, w)
+            if sst[w] != ds or nd < sdd[w]:
+                sst[w] = ds
+                sdd[w] = nd
+                spe[w] = e
+                spv[w] = vu
                 if nd < bound:
                     if size >= hk.shape[0]:
                         hk = np.concatenate((hk, np.empty(hk.shape[0], dtype=np.float64)))
                         hi = np.concatenate((hi, np.empty(hi.shape[0], dtype=np.int64)))
-                    size = _heap_push(hk, hi, size, nd, lw)
+                    size = _heap_push(hk, hi, size, nd, loc[w])
     if not found:
         return np.inf, np.zeros(0, dtype=np.int64)
     k = 0
-    i = target
-    while pv[i] >= 0:
+    i = dst
+    while spv[i] >= 0:
         k += 1
-        i = pv[i]
+        i = spv[i]
     path = np.empty(k, dtype=np.int64)
-    i = target
+    i = dst
     k = 0
-    while pv[i] >= 0:
-        path[k] = pe[i]
+    while spv[i] >= 0:
+        path[k] = spe[i]
         k += 1
-        i = pv[i]
-    return dd[target], path
+        i = spv[i]
+    return sdd[dst], path
 
 
 @njit(cache=True)
@@ -1122,7 +1131,7 @@ def _touch(fs, nf, faces, depth, vadj_off, vadj_nbr, mark, dist, queue, stamp, t
 def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edges,
                 e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, dirty, vmark, vdist,
                 vloc, queue, fmark, fvis, emark, stamp, ball_stamp, reach, tmark, tdist, tqueue,
-                touch, clock):
+                touch, clock, sdd, sint, hk, hi):
     """D7b: move the faces enclosed by the detour and the shorter shortest path.
 
     Returns 1 when faces moved, 0 when the removal fails and -1 when it
@@ -1139,11 +1148,15 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
     # Only a path shorter than the detour counts, and `rb`'s only when it is
     # shorter than `ra`'s: each search stops at its bound.
     limit = detour * (1.0 - 1e-9)
-    la, pa = _shortest(src, dst, ra, order + 1, limit, nball, vertices, labels, e_off, e_faces,
-                       vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc)
-    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), nball, vertices, labels, e_off,
-                       e_faces, vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue,
-                       vloc)
+    # No path is shorter than the straight line (the margin covers rounding).
+    if _edge_len(vertices, src, dst) * (1.0 - 1e-12) >= limit:
+        return 0
+    la, pa = _shortest(src, dst, ra, order + 1, limit, vertices, labels, e_off, e_faces, vadj_off,
+                       vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc, stamp, sdd,
+                       sint, hk, hi)
+    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), vertices, labels, e_off, e_faces,
+                       vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc,
+                       stamp, sdd, sint, hk, hi)
     if lb < la:
         x, y, lp, path = rb, ra, lb, pb
     else:
@@ -1485,7 +1498,8 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
                vadj_edge, coff, cverts, cedges, cpair, seg, cyclic, pred, nb_off, nb_ids,
                on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty, vmark, vdist,
                vloc, queue, rmark, fmark, fvis, emark, stamp, tmark, tdist, tqueue, touch, clock,
-               rec, keys, walk_at, pcoff, pcverts, pseg, pcpair, pcyclic, pchain, prec):
+               sdd, sint, hk, hi, rec, keys, walk_at, pcoff, pcverts, pseg, pcpair, pcyclic,
+               pchain, prec):
     """One trimming pass: small regions, then noisy parts. Returns the number of changes.
 
     Walks that cannot succeed are skipped. ``rec[p, bwd]`` records the walk
@@ -1603,6 +1617,8 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
                         stamp[0] += 1
                         bs = stamp[0]
                         nball = _ball(vv, order + 2, vadj_off, vadj_nbr, vmark, vdist, bs, queue)
+                        for i in range(nball):
+                            vloc[queue[i]] = i
                         big = True
                     nd = t - iv
                     dv = np.empty(nd + 1, dtype=np.int64)
@@ -1617,7 +1633,8 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
                     res = _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels,
                                       face_edges, e_off, e_faces, vadj_off, vadj_nbr, vadj_edge,
                                       dirty, vmark, vdist, vloc, queue, fmark, fvis, emark,
-                                      stamp, bs, reach, tmark, tdist, tqueue, touch, clock)
+                                      stamp, bs, reach, tmark, tdist, tqueue, touch, clock,
+                                      sdd, sint, hk, hi)
                     if res == 1:
                         changed += 1
                         done = True
