@@ -468,13 +468,25 @@ def _rough_regions(labels, face_pairs, pair_angle, k):
     features next to it are never taken for noise by the several-neighbours
     rule of `_absorb_small`.
     """
-    inner = (labels[face_pairs[:, 0]] == labels[face_pairs[:, 1]]) & ~np.isnan(pair_angle)
-    lab = labels[face_pairs[inner, 0]]
-    total = np.bincount(lab, weights=pair_angle[inner], minlength=k)
-    count = np.bincount(lab, minlength=k)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.where(count > 0, total / np.maximum(count, 1), 0.0)
-    return mean >= ROUGH_ANGLE
+    return _rough_kernel(labels, face_pairs, pair_angle, k, ROUGH_ANGLE)
+
+
+@njit(cache=True)
+def _rough_kernel(labels, face_pairs, pair_angle, k, rough_angle):
+    # Sums in pair order, as ``np.bincount`` does, so the means are the same
+    # to the last bit.
+    total = np.zeros(k, dtype=np.float64)
+    count = np.zeros(k, dtype=np.int64)
+    for i in range(face_pairs.shape[0]):
+        a = labels[face_pairs[i, 0]]
+        if a == labels[face_pairs[i, 1]] and not np.isnan(pair_angle[i]):
+            total[a] += pair_angle[i]
+            count[a] += 1
+    rough = np.zeros(k, dtype=np.bool_)
+    for r in range(k):
+        mean = total[r] / count[r] if count[r] > 0 else 0.0
+        rough[r] = mean >= rough_angle
+    return rough
 
 
 def _no_walks():
