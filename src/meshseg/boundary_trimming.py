@@ -78,6 +78,14 @@ grows and every change shortens the total boundary (the path is shorter
 than the detour it replaces; a small region's shared boundary with its
 target disappears), so the passes terminate.
 
+Speed without changing the result: a pass skips every noisy-part walk
+that would read the same chain data (predecessors, the chain vertices and
+segment-vertex flags it passes) as a walk of the previous pass that failed
+cleanly, when no face label within ``trim_order + 2`` edges of its start
+has changed since (`_trim_pass`); such a walk would fail again. Later
+passes thus only walk near the previous changes. Shortest paths stop at
+the detour's length.
+
 Region ids are compacted in the order of the input ids, not of the faces,
 so the result depends on the partition, the geometry and the vertex
 numbering but not on the face order.
