@@ -165,6 +165,26 @@ def _edges_and_faces(faces, offsets, star):
         nb = 0
         for i in range(offsets[a], offsets[a + 1]):
             g = star[i]
+            f0 = faces[g, 0]
+            f1 = faces[g, 1]
+            f2 = faces[g, 2]
+            if f0 != f1 and f1 != f2 and f0 != f2:
+                # The usual face: a is one corner c, on sides c (to the next
+                # corner) and c - 1 (from the previous one).
+                c = 0 if f0 == a else (1 if f1 == a else 2)
+                nx = faces[g, (c + 1) % 3]
+                pv = faces[g, (c + 2) % 3]
+                if nx > a:
+                    buf_b[nb] = nx
+                    buf_g[nb] = g
+                    buf_k[nb] = c
+                    nb += 1
+                if pv > a:
+                    buf_b[nb] = pv
+                    buf_g[nb] = g
+                    buf_k[nb] = (c + 2) % 3
+                    nb += 1
+                continue
             for k in range(3):
                 p = faces[g, k]
                 q = faces[g, (k + 1) % 3]
