@@ -105,7 +105,7 @@ def merge_triangles(vertices, faces, *, tri_angle=20.0, lsc=True, unoriented=Fal
     --------
     >>> import trimesh
     >>> box = trimesh.creation.box()
-    >>> merge_triangles(box.vertices, box.faces).max() + 1
+    >>> int(merge_triangles(box.vertices, box.faces).max()) + 1
     6
     """
     vertices, faces = check_mesh(vertices, faces)
