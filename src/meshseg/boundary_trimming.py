@@ -417,7 +417,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     work = _Work(n, f.shape[0], topo.edges.shape[0])
     cos_limit = -math.cos(math.radians(angle))
     edge_len = np.linalg.norm(v[topo.edges[:, 0]] - v[topo.edges[:, 1]], axis=1)
-    normals, _, degenerate = face_geometry(v, f)
+    normals, areas, degenerate = face_geometry(v, f)
     fp = topo.face_pairs
     pair_angle = np.degrees(np.arccos(np.clip(pair_dots(normals, fp), -1.0, 1.0)))
     pair_angle[degenerate[fp[:, 0]] | degenerate[fp[:, 1]]] = np.nan
@@ -441,8 +441,9 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         reg_off, reg_faces = _group_faces(lab, k)
         work.dirty[:] = False
         rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
+        rn = _region_normals(lab, normals, areas, k)
         changed = _trim_pass(
-            rough, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
+            rough, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
             vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, cyclic, pred,
             nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
             work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
@@ -466,17 +467,49 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
 # ----------------------------------------------------------------------------
 
 ROUGH_ANGLE = 1.0
+COS_SAME = math.cos(math.radians(ROUGH_ANGLE))
+MIN_PAIRS = 3
 
 
 def _rough_regions(labels, face_pairs, pair_angle, k):
-    """(k,) bool: regions whose mean dihedral angle between adjacent own triangles
-    is at least `ROUGH_ANGLE` degrees, i.e. regions of a noisy surface.
+    """(k,) int8: 1 for regions whose mean dihedral angle between adjacent
+    own triangles is at least `ROUGH_ANGLE` degrees (a noisy surface), 0
+    for clean ones, -1 for regions with fewer than `MIN_PAIRS` such pairs
+    (too small to tell).
 
-    A clean CAD patch (a plane: 0 degrees) is never rough, so small CAD
-    features next to it are never taken for noise by the several-neighbours
-    rule of `_absorb_small`.
+    Trimming does not move triangles across a crease next to a clean
+    patch (`_may_trim`): a CAD plane (0 degrees) keeps its exact boundary
+    and its small neighbours, which are features, not noise.
     """
     return _rough_kernel(labels, face_pairs, pair_angle, k, ROUGH_ANGLE)
+
+
+def _region_normals(labels, normals, areas, k):
+    """(k, 3) area-weighted unit normals of the regions (zero where they cancel)."""
+    w = areas[:, None] * normals
+    s = np.stack([np.bincount(labels, weights=w[:, i], minlength=k) for i in range(3)], axis=1)
+    ln = np.linalg.norm(s, axis=1)
+    out = np.zeros((k, 3))
+    ok = ln > 0
+    out[ok] = s[ok] / ln[ok, None]
+    return out
+
+
+@njit(cache=True)
+def _may_trim(rough, rn, r, s):
+    """Whether trimming may move triangles between regions r and s.
+
+    Yes between regions whose normals agree within `ROUGH_ANGLE` (nothing
+    there to keep); otherwise no when either side is a clean patch (its
+    boundary is an exact crease), yes when at least one side is rough and
+    the other rough or too small to tell.
+    """
+    d = rn[r, 0] * rn[s, 0] + rn[r, 1] * rn[s, 1] + rn[r, 2] * rn[s, 2]
+    if d >= COS_SAME:
+        return True
+    if rough[r] == 0 or rough[s] == 0:
+        return False  # a clean patch on either side
+    return rough[r] == 1 or rough[s] == 1
 
 
 @njit(cache=True)
@@ -490,10 +523,12 @@ def _rough_kernel(labels, face_pairs, pair_angle, k, rough_angle):
         if a == labels[face_pairs[i, 1]] and not np.isnan(pair_angle[i]):
             total[a] += pair_angle[i]
             count[a] += 1
-    rough = np.zeros(k, dtype=np.bool_)
+    rough = np.zeros(k, dtype=np.int8)
     for r in range(k):
-        mean = total[r] / count[r] if count[r] > 0 else 0.0
-        rough[r] = mean >= rough_angle
+        if count[r] < MIN_PAIRS:
+            rough[r] = -1  # too few adjacent own triangles to tell
+        elif total[r] / count[r] >= rough_angle:
+            rough[r] = 1
     return rough
 
 
@@ -1386,7 +1421,7 @@ def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_n
 
 
 @njit(cache=True)
-def _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
+def _absorb_small(rough, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
                   order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp, reach,
                   tmark, tdist, tqueue, touch, clock):
     """Small regions join a neighbour (D8, extended). Returns the number absorbed.
@@ -1431,10 +1466,11 @@ def _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, 
             continue
         s = -1
         if nb_off[r + 1] - nb_off[r] == 1:
-            s = nb_ids[nb_off[r]]
+            if _may_trim(rough, rn, r, nb_ids[nb_off[r]]):
+                s = nb_ids[nb_off[r]]
         else:
             for i in range(nb_off[r], nb_off[r + 1]):
-                if not small[nb_ids[i]] and rough[nb_ids[i]]:
+                if not small[nb_ids[i]] and rough[nb_ids[i]] == 1:
                     s = nb_ids[i]
                     break
         if s < 0 or gone[s]:
@@ -1514,7 +1550,7 @@ def _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po, plen, 
 
 
 @njit(cache=True)
-def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
+def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
                vadj_edge, coff, cverts, cedges, cpair, seg, cyclic, pred, nb_off, nb_ids,
                on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty, vmark, vdist,
                vloc, queue, rmark, fmark, fvis, emark, stamp, tmark, tdist, tqueue, touch, clock,
@@ -1535,7 +1571,7 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
     margin), fails the same way: it is skipped and inherits the record.
     """
     reach = order + 3
-    changed = _absorb_small(rough, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
+    changed = _absorb_small(rough, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
                             reg_faces, order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue,
                             rmark, stamp, reach, tmark, tdist, tqueue, touch, clock)
     nc = cpair.shape[0]
@@ -1544,6 +1580,8 @@ def _trim_pass(rough, vertices, faces, labels, face_edges, e_off, e_faces, vadj_
         rb = cpair[c, 1]
         if ra < 0:
             continue
+        if not _may_trim(rough, rn, ra, rb):
+            continue  # a crease between clean patches is a feature, not noise
         o = coff[c]
         length = coff[c + 1] - o - 1
         cyc = cyclic[c]
