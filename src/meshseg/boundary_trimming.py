@@ -105,7 +105,7 @@ from numba import njit
 
 from meshseg._validate import check_angle, check_labels, check_mesh, check_positive_int
 from meshseg.adjacency import build_topology
-from meshseg.geometry import face_geometry, pair_dots
+from meshseg.geometry import face_geometry
 from meshseg.labels import split_connected
 
 __all__ = [
@@ -409,18 +409,21 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     order = check_positive_int(trim_order, "trim_order")
     # Compact ids in the order of the input ids (not of the faces), so that
     # the order regions are visited in does not depend on the face order.
-    lab = np.unique(check_labels(labels, f.shape[0]), return_inverse=True)[1].reshape(-1)
-    lab = lab.astype(np.int64)
+    lab = _compact_ids(check_labels(labels, f.shape[0]))
     topo = _topology(f, v.shape[0], topology)
     n = v.shape[0]
     vadj = _vertex_adjacency(topo.edges, n)
     work = _Work(n, f.shape[0], topo.edges.shape[0])
     cos_limit = -math.cos(math.radians(angle))
-    edge_len = np.linalg.norm(v[topo.edges[:, 0]] - v[topo.edges[:, 1]], axis=1)
+    edge_len = _edge_lengths(v, topo.edges)
     normals, areas, degenerate = face_geometry(v, f)
     fp = topo.face_pairs
-    pair_angle = np.degrees(np.arccos(np.clip(pair_dots(normals, fp), -1.0, 1.0)))
-    pair_angle[degenerate[fp[:, 0]] | degenerate[fp[:, 1]]] = np.nan
+    # The dots as `pair_dots` evaluates them; numpy's arccos (not libm's).
+    pair_angle = _pair_dots_masked(normals, fp, degenerate)
+    np.clip(pair_angle, -1.0, 1.0, out=pair_angle)
+    np.arccos(pair_angle, out=pair_angle)
+    np.degrees(pair_angle, out=pair_angle)
+    weighted = _weighted_normals(normals, areas)
     # Walk records of the previous pass, found by their first directed edge.
     walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int64)
     prev = _no_walks()
@@ -441,7 +444,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         reg_off, reg_faces = _group_faces(lab, k)
         work.dirty[:] = False
         rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
-        rn = _region_normals(lab, normals, areas, k)
+        rn = _region_normals(lab, weighted, k)
         changed = _trim_pass(
             rough, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
             vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, cyclic, pred,
@@ -484,14 +487,85 @@ def _rough_regions(labels, face_pairs, pair_angle, k):
     return _rough_kernel(labels, face_pairs, pair_angle, k, ROUGH_ANGLE)
 
 
-def _region_normals(labels, normals, areas, k):
-    """(k, 3) area-weighted unit normals of the regions (zero where they cancel)."""
-    w = areas[:, None] * normals
-    s = np.stack([np.bincount(labels, weights=w[:, i], minlength=k) for i in range(3)], axis=1)
-    ln = np.linalg.norm(s, axis=1)
-    out = np.zeros((k, 3))
-    ok = ln > 0
-    out[ok] = s[ok] / ln[ok, None]
+def _region_normals(labels, weighted, k):
+    """(k, 3) area-weighted unit normals of the regions (zero where they cancel).
+
+    `weighted` is `_weighted_normals`; the sums run in face order, as
+    ``np.bincount`` adds.
+    """
+    return _region_normals_kernel(labels, weighted, k)
+
+
+@njit(cache=True)
+def _weighted_normals(normals, areas):
+    m = normals.shape[0]
+    w = np.empty((m, 3), dtype=np.float64)
+    for f in range(m):
+        for i in range(3):
+            w[f, i] = areas[f] * normals[f, i]
+    return w
+
+
+@njit(cache=True)
+def _region_normals_kernel(labels, weighted, k):
+    s = np.zeros((k, 3), dtype=np.float64)
+    for f in range(labels.shape[0]):
+        r = labels[f]
+        s[r, 0] += weighted[f, 0]
+        s[r, 1] += weighted[f, 1]
+        s[r, 2] += weighted[f, 2]
+    out = np.zeros((k, 3), dtype=np.float64)
+    for r in range(k):
+        ln = math.sqrt(s[r, 0] * s[r, 0] + s[r, 1] * s[r, 1] + s[r, 2] * s[r, 2])
+        if ln > 0:
+            for i in range(3):
+                out[r, i] = s[r, i] / ln
+    return out
+
+
+def _compact_ids(lab):
+    """Ids ``0..k-1`` in the order of the input ids (``np.unique``'s inverse)."""
+    if lab.size and int(lab.max()) <= 4 * lab.size + 1024:
+        return _compact_kernel(lab, int(lab.max()))
+    return np.unique(lab, return_inverse=True)[1].reshape(-1).astype(np.int64)
+
+
+@njit(cache=True)
+def _compact_kernel(lab, mx):
+    rank = np.zeros(mx + 1, dtype=np.int64)
+    for x in lab:
+        rank[x] = 1
+    k = 0
+    for i in range(mx + 1):
+        if rank[i]:
+            rank[i] = k
+            k += 1
+    out = np.empty(lab.shape[0], dtype=np.int64)
+    for f in range(lab.shape[0]):
+        out[f] = rank[lab[f]]
+    return out
+
+
+@njit(cache=True)
+def _edge_lengths(vertices, edges):
+    out = np.empty(edges.shape[0], dtype=np.float64)
+    for e in range(edges.shape[0]):
+        out[e] = _edge_len(vertices, edges[e, 0], edges[e, 1])
+    return out
+
+
+@njit(cache=True)
+def _pair_dots_masked(normals, pairs, degenerate):
+    """`pair_dots` of the face pairs, NaN where a face is degenerate."""
+    out = np.empty(pairs.shape[0], dtype=np.float64)
+    for i in range(pairs.shape[0]):
+        a = pairs[i, 0]
+        b = pairs[i, 1]
+        if degenerate[a] or degenerate[b]:
+            out[i] = np.nan
+        else:
+            out[i] = (normals[a, 0] * normals[b, 0] + normals[a, 1] * normals[b, 1]
+                      + normals[a, 2] * normals[b, 2])
     return out
 
 
