@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import os
 import pathlib
+import re
 import struct
 
 import numpy as np
@@ -662,3 +664,289 @@ def test_read_mesh_accepts_str_and_pathlike(tmp_path):
     b = read_mesh(path)
     np.testing.assert_array_equal(a.faces, b.faces)
     assert a.path == b.path == os.fspath(path)
+
+
+# ----------------------------------------------------------------------------
+# PLY: our own header and body parser (no trimesh)
+
+_PLY_CODES = {
+    "char": "b", "uchar": "B", "short": "h", "ushort": "H", "int": "i", "uint": "I",
+    "float": "f", "double": "d", "int8": "b", "uint8": "B", "int16": "h", "uint16": "H",
+    "int32": "i", "uint32": "I", "float32": "f", "float64": "d",
+}
+
+
+def write_ply(path, fmt, elements, comments=("comment made by a test", "obj_info nothing")):
+    """Write a PLY file: `elements` is ``[(name, [(prop, type), ...], rows)]``.
+
+    A type is a scalar type name or ``("list", count_type, item_type)``; a
+    row holds one value per property (a sequence for a list).
+    """
+    head = ["ply", f"format {fmt} 1.0", *comments]
+    for name, props, rows in elements:
+        head.append(f"element {name} {len(rows)}")
+        for prop, t in props:
+            head.append(f"property list {t[1]} {t[2]} {prop}" if isinstance(t, tuple) else f"property {t} {prop}")
+    head.append("end_header")
+    out = ("\n".join(head) + "\n").encode()
+    endian = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(fmt)
+    for _, props, rows in elements:
+        for row in rows:
+            if endian is None:
+                words = []
+                for (_, t), value in zip(props, row):
+                    if isinstance(t, tuple):
+                        words += [str(len(value))] + [str(x) for x in value]
+                    else:
+                        words.append(repr(float(value)) if t in ("float", "double", "float32", "float64") else str(value))
+                out += (" ".join(words) + "\n").encode()
+                continue
+            for (_, t), value in zip(props, row):
+                if isinstance(t, tuple):
+                    out += struct.pack(f"{endian}{_PLY_CODES[t[1]]}{len(value)}{_PLY_CODES[t[2]]}", len(value), *value)
+                else:
+                    out += struct.pack(endian + _PLY_CODES[t], value)
+    path.write_bytes(out)
+
+
+PLY_FORMATS = ["ascii", "binary_little_endian", "binary_big_endian"]
+XYZ = [("x", "float"), ("y", "float"), ("z", "float")]
+
+
+def vertex_rows(extra=()):
+    return [tuple(v) + tuple(e(i) for _, e in extra) for i, v in enumerate(POLY_V.tolist())]
+
+
+@pytest.mark.parametrize("fmt", PLY_FORMATS)
+def test_ply_extra_vertex_properties_and_elements_are_skipped(tmp_path, fmt):
+    # properties before, between and after x/y/z, like the Stanford bunny's
+    # confidence/intensity, and elements before and after the faces
+    vprops = [("flags", "uchar"), ("x", "double"), ("confidence", "float32"), ("y", "double"),
+              ("z", "double"), ("intensity", "float"), ("nx", "short")]
+    vrows = [(i % 200, x, 0.25 * i, y, z, -1.5, -i) for i, (x, y, z) in enumerate(POLY_V.tolist())]
+    fprops = [("vertex_indices", ("list", "uchar", "int")), ("red", "uchar"), ("quality", "double")]
+    frows = [(p, 7, 0.5) for p in POLYGONS]
+    elements = [
+        ("camera", [("view_px", "float"), ("view_py", "int")], [(1.0, 2), (3.0, 4)]),
+        ("vertex", vprops, vrows),
+        ("face", fprops, frows),
+        ("edge", [("vertex1", "int"), ("vertex2", "int"), ("uv", ("list", "uchar", "float"))],
+         [(0, 1, [0.5, 0.25]), (1, 2, [])]),
+    ]
+    path = tmp_path / "extra.ply"
+    write_ply(path, fmt, elements)
+    mesh = read_mesh(path)
+    assert mesh.faces.tolist() == FANNED
+    np.testing.assert_array_equal(mesh.vertices, POLY_V)
+    assert mesh.n_source_faces == 3
+
+
+@pytest.mark.parametrize("fmt", PLY_FORMATS)
+@pytest.mark.parametrize(
+    ("count_type", "item_type"),
+    [("uchar", "int"), ("uint8", "int32"), ("int", "int"), ("ushort", "uint"), ("uint", "uint32"),
+     ("char", "short"), ("int32", "ushort")],
+)
+def test_ply_list_count_and_item_types(tmp_path, fmt, count_type, item_type):
+    elements = [
+        ("vertex", XYZ, vertex_rows()),
+        ("face", [("vertex_index", ("list", count_type, item_type))], [(p,) for p in POLYGONS]),
+    ]
+    path = tmp_path / "types.ply"
+    write_ply(path, fmt, elements)
+    mesh = read_mesh(path)
+    assert mesh.faces.tolist() == FANNED
+    np.testing.assert_array_equal(mesh.vertices, POLY_V.astype(np.float32))
+
+
+@pytest.mark.parametrize("fmt", PLY_FORMATS)
+@pytest.mark.parametrize("polygons", [[[0, 1, 2, 3], [1, 4, 2, 3]], POLYGONS, [[0, 1], [0, 1, 2]]])
+def test_ply_quads_and_mixed_polygons(tmp_path, fmt, polygons):
+    elements = [
+        ("vertex", XYZ, vertex_rows()),
+        ("face", [("vertex_indices", ("list", "uchar", "int"))], [(p,) for p in polygons]),
+    ]
+    path = tmp_path / "poly.ply"
+    write_ply(path, fmt, elements)
+    expected = [[p[0], p[k], p[k + 1]] for p in polygons for k in range(1, len(p) - 1)]
+    mesh = read_mesh(path)
+    assert mesh.n_source_faces == len(polygons)
+    assert (mesh.vertices[mesh.faces] == POLY_V.astype(np.float32)[expected]).all()
+
+
+def test_ply_ascii_values_take_the_declared_type(tmp_path):
+    # float properties are single precision (as trimesh read them), doubles
+    # are kept exactly; CRLF line ends and blank lines are fine
+    path = tmp_path / "prec.ply"
+    text = (
+        "ply\r\nformat ascii 1.0\r\nelement vertex 3\r\nproperty float x\r\nproperty double y\r\n"
+        "property float z\r\nelement face 1\r\nproperty list uchar int vertex_indices\r\nend_header\r\n"
+        "0.1 0.1 0\r\n1 0.2 0\r\n\r\n0 1.3 0.7\r\n3 0 1 2\r\n"
+    )
+    path.write_bytes(text.encode())
+    mesh = read_mesh(path)
+    assert mesh.vertices[:, 0].tolist() == [float(np.float32(0.1)), 1.0, 0.0]
+    assert mesh.vertices[:, 1].tolist() == [0.1, 0.2, 1.3]
+    assert mesh.vertices[2, 2] == float(np.float32(0.7))
+
+
+def test_ply_big_endian_matches_little_endian(tmp_path):
+    elements = [
+        ("vertex", [("x", "double"), ("y", "float"), ("z", "int16"), ("c", "uint16")],
+         [(x, y, int(10 * z), 65535) for x, y, z in POLY_V.tolist()]),
+        ("face", [("vertex_indices", ("list", "uint16", "uint32"))], [(p,) for p in POLYGONS]),
+    ]
+    meshes = []
+    for fmt in PLY_FORMATS:
+        path = tmp_path / f"{fmt}.ply"
+        write_ply(path, fmt, elements)
+        meshes.append(read_mesh(path))
+    for mesh in meshes:
+        assert mesh.faces.tolist() == FANNED
+        np.testing.assert_array_equal(mesh.vertices, meshes[0].vertices)
+
+
+def test_reading_ply_and_stl_does_not_import_trimesh(tmp_path):
+    import subprocess
+    import sys
+
+    ply = tmp_path / "a.ply"
+    write_ply_ascii(ply, POLY_V, POLYGONS)
+    stl = tmp_path / "a.stl"
+    stl.write_text(
+        "solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+        "vertex 0 1 0\nendloop\nendfacet\nendsolid a\n"
+    )
+    code = (
+        "import sys, meshseg.cli, meshseg\n"
+        f"meshseg.read_mesh({str(ply)!r}); meshseg.read_mesh({str(stl)!r})\n"
+        f"meshseg.read_mesh({str(DATA / 'nut.ply')!r}); meshseg.read_mesh({str(DATA / 'featuretype.STL')!r})\n"
+        "print('trimesh' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_ascii_stl_matches_trimesh(tmp_path):
+    path = tmp_path / "cube.stl"
+    export_trimesh(path, CUBE_V, CUBE_F, "stl_ascii")
+    loaded = trimesh.exchange.stl.load_stl_ascii(io.BytesIO(path.read_bytes()))
+    mesh = read_mesh(path, tolerance=0)
+    np.testing.assert_array_equal(mesh.vertices[mesh.faces].reshape(-1, 3), loaded["vertices"])
+
+
+def test_ascii_stl_malformed_vertex(tmp_path):
+    path = tmp_path / "bad.stl"
+    path.write_text(
+        "solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0\n"
+        "vertex 0 1 0\nendloop\nendfacet\nendsolid a\n"
+    )
+    with pytest.raises(ReadError, match=r"bad\.stl: malformed ASCII STL \(a vertex needs 3 numbers, got '1 0'\)"):
+        read_mesh(path)
+    path.write_text(path.read_text().replace("vertex 1 0\n", "vertex 1 0 x\n"))
+    with pytest.raises(ReadError, match=r"bad\.stl: malformed ASCII STL \(a vertex needs 3 numbers, got '1 0 x'\)"):
+        read_mesh(path)
+
+
+GOOD_HEADER = [
+    "ply", "format ascii 1.0", "element vertex 3", "property float x", "property float y",
+    "property float z", "element face 1", "property list uchar int vertex_indices", "end_header",
+]
+GOOD_BODY = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+
+
+@pytest.mark.parametrize(
+    ("line", "replacement", "message"),
+    [
+        (0, "plyx", r"not a PLY file \(first line is 'plyx', expected 'ply'\)"),
+        (1, "format ascii 2.0", r"line 2: unsupported PLY version '2.0'"),
+        (1, "format binary 1.0", r"line 2: bad PLY format line 'format binary 1.0'"),
+        (1, "comment no format", r"line 3: PLY element before the format line"),
+        (2, "element vertex -3", r"line 3: bad PLY element line 'element vertex -3'"),
+        (2, "element vertex three", r"line 3: bad PLY element line"),
+        (2, "element vertex", r"line 3: bad PLY element line"),
+        (3, "property float", r"line 4: bad PLY property line 'property float'"),
+        (3, "property real x", r"line 4: unknown PLY property type 'real'"),
+        (7, "property list float int vertex_indices", r"line 8: PLY list count type 'float' is not an integer type"),
+        (7, "property list uchar vertex_indices", r"line 8: bad PLY property line"),
+        (7, "property list uchar int64 vertex_indices", r"line 8: unknown PLY property type 'int64'"),
+        (4, "property float x", r"line 5: PLY property 'x' declared twice"),
+        (4, "bogus y", r"line 5: unknown PLY header line 'bogus y'"),
+        (8, "end header", r"PLY header is not terminated \(no 'end_header' line\)"),
+        (3, "property float w", r"PLY vertex element has no scalar property 'x'"),
+    ],
+)
+def test_ply_malformed_header(tmp_path, line, replacement, message):
+    lines = list(GOOD_HEADER)
+    lines[line] = replacement
+    path = tmp_path / "bad.ply"
+    path.write_text("\n".join(lines) + "\n" + GOOD_BODY)
+    with pytest.raises(ReadError) as info:
+        read_mesh(path)
+    text = str(info.value)
+    assert text.startswith(f"{path}: ") and "\n" not in text
+    assert re.search(message, text), text
+
+
+def test_ply_property_before_element_and_no_vertex(tmp_path):
+    path = tmp_path / "bad.ply"
+    path.write_text("ply\nformat ascii 1.0\nproperty float x\nend_header\n")
+    with pytest.raises(ReadError, match=r"bad\.ply: line 3: PLY property before any element"):
+        read_mesh(path)
+    path.write_text("ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n3 0 1 2\n")
+    with pytest.raises(ReadError, match=r"bad\.ply: PLY file has no vertex element"):
+        read_mesh(path)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("0 0 0\n1 0 0\n", r"file is truncated \(expected 3 vertex records, found 2\)"),
+        ("0 0 0\n1 0 0\n0 1 0\n", r"file is truncated \(expected 1 face records, found 0\)"),
+        ("0 0 0\n1 0 0 5\n0 1 0\n3 0 1 2\n", r"line 11: vertex record has 4 values, expected 3"),
+        ("0 0 0\n1 0 0\n0 1 0\n3 0 1\n", r"line 13: face record has 3 values, expected 4"),
+        ("0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", r"line 13: face record has 4 values, expected 5"),
+        ("0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n", r"line 11: expected a number, got 'x'"),
+        ("0 0 0\n1 0 0\n0 1 0\n-3 0 1 2\n", r"line 13: bad list length -3.0 in face record"),
+        ("0 0 0\n1 0 0\n0 1 0\n2.5 0 1 2\n", r"line 13: bad list length 2.5 in face record"),
+    ],
+)
+def test_ply_ascii_malformed_body(tmp_path, body, message):
+    path = tmp_path / "bad.ply"
+    path.write_text("\n".join(GOOD_HEADER) + "\n" + body)
+    with pytest.raises(ReadError) as info:
+        read_mesh(path)
+    text = str(info.value)
+    assert text.startswith(f"{path}: ") and "\n" not in text
+    assert re.search(message, text), text
+
+
+@pytest.mark.parametrize("fmt", ["binary_little_endian", "binary_big_endian"])
+def test_ply_binary_truncated_in_mixed_lists_and_vertices(tmp_path, fmt):
+    elements = [
+        ("vertex", XYZ, vertex_rows()),
+        ("face", [("vertex_indices", ("list", "uchar", "int"))], [(p,) for p in POLYGONS]),
+    ]
+    path = tmp_path / "cut.ply"
+    write_ply(path, fmt, elements)
+    data = path.read_bytes()
+    path.write_bytes(data[:-5])
+    with pytest.raises(ReadError, match=r"cut\.ply: file is truncated \(expected 3 face records, found 2\)"):
+        read_mesh(path)
+    body = data.index(b"end_header\n") + len(b"end_header\n")
+    path.write_bytes(data[: body + 12 * 5])
+    with pytest.raises(ReadError, match=r"cut\.ply: file is truncated \(expected 8 vertex records, found 5\)"):
+        read_mesh(path)
+
+
+def test_ply_several_lists_in_one_ascii_element(tmp_path):
+    elements = [
+        ("vertex", XYZ, vertex_rows()),
+        ("face", [("texcoord", ("list", "uchar", "float")), ("vertex_indices", ("list", "int", "int")),
+                  ("flag", "uchar")],
+         [([0.5] * (2 * len(p)), p, 1) for p in POLYGONS]),
+    ]
+    for fmt in PLY_FORMATS:
+        path = tmp_path / f"{fmt}.ply"
+        write_ply(path, fmt, elements)
+        assert read_mesh(path).faces.tolist() == FANNED

@@ -18,21 +18,26 @@ do not give:
 Formats, by suffix (case-insensitive):
 
 ========  ==================================================================
-``.stl``  binary (parsed here, so that a short file is reported as
-          truncated) and ASCII (trimesh's ``load_stl_ascii``); several
-          ASCII solids are concatenated in file order.
+``.stl``  parsed here, binary (so that a short file is reported as
+          truncated) and ASCII (``vertex`` lines of each ``solid`` ...
+          ``endsolid``); several ASCII solids are concatenated in file
+          order.
 ``.obj``  parsed here: ``v`` and ``f`` records (negative indices and ``\\``
           line continuations included); ``o``, ``g``, ``usemtl`` and
           texture/normal indices are ignored, so objects and groups share
           one vertex list and come out as one part in file order.
 ``.off``  parsed here: ``OFF``/``COFF``/``NOFF``/``CNOFF``/``STOFF``
           headers, ``#`` comments, per-face colours ignored.
-``.ply``  header and ASCII body through trimesh's PLY parser; binary bodies
-          are read here, because trimesh assumes every face list has the
-          length of the first one (so mixed triangles/quads break).
+``.ply``  parsed here (format 1.0: ascii, binary_little_endian,
+          binary_big_endian): ``vertex`` ``x``/``y``/``z`` and the face
+          ``vertex_indices`` (or ``vertex_index``) list; other elements and
+          properties are skipped. Values take their declared type (an ASCII
+          ``float`` is single precision). Lists may vary in length (trimesh
+          assumes every binary list has the length of the first one).
 ``.glb``  glTF 2.0 through ``trimesh.load``; each scene node is placed by
 ``.gltf`` its world transform and the parts are concatenated in the order
-          of their node names (sorted as strings).
+          of their node names (sorted as strings). Only these formats
+          import trimesh, and only when read.
 ========  ==================================================================
 
 The text readers are written here rather than taken from trimesh because
@@ -556,80 +561,379 @@ def _stl_binary(data, n):
     return vertices, np.arange(3 * n, dtype=np.int64).reshape(n, 3), n, 1
 
 
-def _stl_ascii(name, data):
-    from trimesh.exchange.stl import load_stl_ascii
+_STL_VERTEX = re.compile(rb"^[ \t]*vertex\b([^\r\n]*)", re.MULTILINE)
 
+
+def _stl_ascii(name, data):
     lower = data.lower()
-    n_open = len(re.findall(rb"^\s*solid\b", lower, flags=re.MULTILINE))
-    n_close = len(re.findall(rb"^\s*endsolid\b", lower, flags=re.MULTILINE))
+    opens = [m.start() for m in re.finditer(rb"^\s*solid\b", lower, flags=re.MULTILINE)]
+    closes = [m.start() for m in re.finditer(rb"^\s*endsolid\b", lower, flags=re.MULTILINE)]
+    n_open, n_close = len(opens), len(closes)
     if n_close < n_open:
         raise ReadError(
             f"{name}: file is truncated (ASCII STL has {n_open} 'solid' but {n_close} 'endsolid')"
         )
-    n_corners = len(re.findall(rb"^\s*vertex\b", lower, flags=re.MULTILINE))
-    loaded = load_stl_ascii(_stdio.BytesIO(data))
-    # one solid gives mesh kwargs; several give {"geometry": {name: kwargs}}
-    # in the order of the file
-    parts = list(loaded["geometry"].values()) if "geometry" in loaded else [loaded]
-    verts, faces, offset = [], [], 0
-    for part in parts:
-        v = np.asarray(part["vertices"], dtype=np.float64).reshape(-1, 3)
-        verts.append(v)
-        faces.append(np.asarray(part["faces"], dtype=np.int64).reshape(-1, 3) + offset)
-        offset += v.shape[0]
-    if not parts:
+    n_corners = len(_STL_VERTEX.findall(lower))
+    verts = []
+    pos = 0
+    for start in opens:
+        if start < pos:
+            continue  # a 'solid' line inside the previous solid
+        end = next((c for c in closes if c > start), -1)
+        if end < 0:
+            break
+        pos = end
+        rows = _STL_VERTEX.findall(lower, start, end)
+        if len(rows) < 1:
+            continue  # an empty solid is no part
+        if len(rows) % 3:
+            raise ReadError(
+                f"{name}: malformed ASCII STL ({len(rows)} 'vertex' lines in a solid, "
+                f"not a multiple of 3)"
+            )
+        tokens = [row.split() for row in rows]
+        bad = next((t for t in tokens if len(t) != 3), None)
+        try:
+            if bad is not None:
+                raise ValueError
+            v = np.array(b" ".join(rows).decode("latin-1").split(), dtype=np.float64)
+        except ValueError:
+            if bad is None:
+                bad = next(t for t in tokens if not _all_floats(t))
+            shown = b" ".join(bad).decode("latin-1")[:40]
+            raise ReadError(
+                f"{name}: malformed ASCII STL (a vertex needs 3 numbers, got {shown!r})"
+            ) from None
+        verts.append(v.reshape(-1, 3))
+    if not verts:
         raise ReadError(f"{name}: no triangles found in ASCII STL")
-    faces = np.concatenate(faces)
-    if n_corners != 3 * faces.shape[0]:
+    vertices = np.concatenate(verts)
+    n = vertices.shape[0] // 3
+    if n_corners != 3 * n:
         raise ReadError(
-            f"{name}: malformed ASCII STL ({n_corners} 'vertex' lines for "
-            f"{faces.shape[0]} triangles)"
+            f"{name}: malformed ASCII STL ({n_corners} 'vertex' lines for {n} triangles)"
         )
-    return np.concatenate(verts), faces, faces.shape[0], len(parts)
+    return vertices, np.arange(3 * n, dtype=np.int64).reshape(n, 3), n, len(verts)
+
+
+def _all_floats(tokens):
+    try:
+        [float(t) for t in tokens]
+    except ValueError:
+        return False
+    return True
+
+
+# ----------------------------------------------------------------------------
+# PLY
+
+#: PLY scalar types (names of PLY 1.0 and their sized aliases) -> numpy codes
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1",
+    "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2",
+    "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4",
+    "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4",
+    "double": "f8", "float64": "f8",
+}
+
+_PLY_FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
+
+
+@dataclass(frozen=True)
+class _PlyProperty:
+    """One property: a scalar (`count` None) or a list (`count` its length type)."""
+
+    name: str
+    dtype: np.dtype
+    count: np.dtype | None = None
+
+
+@dataclass(frozen=True)
+class _PlyElement:
+    name: str
+    length: int
+    properties: tuple
+
+
+@dataclass(frozen=True)
+class _PlyHeader:
+    """A parsed PLY header: `endian` is None for ASCII, else '<' or '>'."""
+
+    endian: str | None
+    elements: tuple
+    body: int  # offset of the first body byte
+    n_lines: int  # header lines, for body line numbers
+
+
+def _ply_header(name, data):
+    """Parse the header of a PLY file (format 1.0)."""
+    end = re.search(rb"^[ \t]*end_header[ \t]*\r?$", data[:1 << 20], flags=re.MULTILINE)
+    first = data[: data.find(b"\n")] if b"\n" in data else data[:40]
+    if first.strip() != b"ply":
+        shown = first.strip()[:20].decode("latin-1")
+        raise ReadError(f"{name}: not a PLY file (first line is {shown!r}, expected 'ply')")
+    if end is None:
+        raise ReadError(f"{name}: PLY header is not terminated (no 'end_header' line)")
+    nl = data.find(b"\n", end.end())
+    body = len(data) if nl < 0 else nl + 1
+    lines = data[: end.start()].decode("latin-1").split("\n")
+    endian = fmt = None
+    elements = []  # [name, length, [properties]]
+    for lineno, raw in enumerate(lines[1:], start=2):
+        tokens = raw.split()
+        if not tokens or tokens[0] in ("comment", "obj_info"):
+            continue
+        key = tokens[0]
+        where = f"{name}: line {lineno}"
+        if key == "format":
+            if len(tokens) != 3 or tokens[1] not in _PLY_FORMATS:
+                raise ReadError(
+                    f"{where}: bad PLY format line {raw.strip()[:60]!r} (expected 'format "
+                    "ascii|binary_little_endian|binary_big_endian 1.0')"
+                )
+            if tokens[2] not in ("1.0", "1"):
+                raise ReadError(f"{where}: unsupported PLY version {tokens[2][:20]!r} (only 1.0 is read)")
+            if fmt is not None:
+                raise ReadError(f"{where}: second PLY format line")
+            fmt = tokens[1]
+            endian = _PLY_FORMATS[fmt]
+        elif key == "element":
+            if fmt is None:
+                raise ReadError(f"{where}: PLY element before the format line")
+            try:
+                if len(tokens) != 3:
+                    raise ValueError
+                length = int(tokens[2])
+                if length < 0:
+                    raise ValueError
+            except ValueError:
+                raise ReadError(
+                    f"{where}: bad PLY element line {raw.strip()[:60]!r} (expected 'element NAME COUNT')"
+                ) from None
+            elements.append((tokens[1], length, []))
+        elif key == "property":
+            if not elements:
+                raise ReadError(f"{where}: PLY property before any element")
+            if len(tokens) == 3 and tokens[1] != "list":
+                types, prop = tokens[1:2], tokens[2]
+            elif len(tokens) == 5 and tokens[1] == "list":
+                types, prop = tokens[2:4], tokens[4]
+            else:
+                raise ReadError(
+                    f"{where}: bad PLY property line {raw.strip()[:60]!r} (expected 'property TYPE "
+                    "NAME' or 'property list COUNTTYPE ITEMTYPE NAME')"
+                )
+            unknown = [t for t in types if t not in _PLY_TYPES]
+            if unknown:
+                raise ReadError(f"{where}: unknown PLY property type {unknown[0][:20]!r}")
+            dts = [np.dtype((endian or "=") + _PLY_TYPES[t]) for t in types]
+            if len(dts) == 2 and dts[0].kind not in "iu":
+                raise ReadError(f"{where}: PLY list count type {types[0]!r} is not an integer type")
+            if any(p.name == prop for p in elements[-1][2]):
+                raise ReadError(f"{where}: PLY property {prop[:40]!r} declared twice")
+            if len(dts) == 1:
+                elements[-1][2].append(_PlyProperty(prop, dts[0]))
+            else:
+                elements[-1][2].append(_PlyProperty(prop, dts[1], dts[0]))
+        else:
+            raise ReadError(f"{where}: unknown PLY header line {raw.strip()[:60]!r}")
+    if fmt is None:
+        raise ReadError(f"{name}: PLY header has no format line")
+    if len({e[0] for e in elements}) != len(elements):
+        raise ReadError(f"{name}: PLY header declares an element twice")
+    return _PlyHeader(
+        endian=endian,
+        elements=tuple(_PlyElement(n, k, tuple(p)) for n, k, p in elements),
+        body=body,
+        n_lines=data[:body].count(b"\n"),
+    )
 
 
 def _read_ply(name, data):
-    from trimesh.exchange import ply
-
-    stream = _stdio.BytesIO(data)
-    elements, is_ascii, _ = ply._parse_header(stream)
-    if is_ascii:
-        ply._ply_ascii(elements, stream)
+    header = _ply_header(name, data)
+    if header.endian is None:
+        elements = _ply_ascii_elements(name, data, header)
     else:
-        # trimesh reads binary list properties as if every list had the
-        # length of the first one; read those elements row by row instead
-        elements = _ply_binary_elements(name, data, elements)
+        elements = _ply_binary_elements(name, data, header)
+    by_name = {e.name: e for e in header.elements}
     if "vertex" not in elements:
         raise ReadError(f"{name}: PLY file has no vertex element")
-    vd = elements["vertex"]["data"]
+    vd = elements["vertex"]
+    for c in "xyz":
+        prop = next((p for p in by_name["vertex"].properties if p.name == c), None)
+        if prop is None or prop.count is not None:
+            raise ReadError(f"{name}: PLY vertex element has no scalar property {c!r}")
     vertices = np.column_stack([np.asarray(vd[c], dtype=np.float64).reshape(-1) for c in "xyz"])
     if "face" not in elements:
         return vertices, np.zeros((0, 3), dtype=np.int64), 0, 1
-    fd = elements["face"]["data"]
-    names = list(fd.dtype.names) if isinstance(fd, np.ndarray) else list(fd)
-    key = next((k for k in ("vertex_indices", "vertex_index") if k in names), names[0])
-    col = fd[key]
-    if isinstance(col, np.ndarray) and col.dtype.names:  # binary, constant length
-        col = col["f1"]
-    if isinstance(col, np.ndarray) and col.dtype != object and col.ndim == 2:
-        counts = np.full(col.shape[0], col.shape[1], dtype=np.int64)
-        flat = col.reshape(-1)
-    else:
-        rows = [np.asarray(r, dtype=np.int64).reshape(-1) for r in col]
-        counts = np.array([r.size for r in rows], dtype=np.int64)
-        flat = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
-    return vertices, _fan(flat, counts), counts.size, 1
+    lists = [p.name for p in by_name["face"].properties if p.count is not None]
+    key = next((k for k in ("vertex_indices", "vertex_index") if k in lists), None)
+    if key is None:
+        if not lists:
+            raise ReadError(f"{name}: PLY face element has no 'vertex_indices' list")
+        key = lists[0]
+    flat, counts = elements["face"][key]
+    return vertices, _fan(flat.astype(np.int64), counts.astype(np.int64)), counts.size, 1
 
 
-def _ply_binary_elements(name, data, elements):
-    """Read the binary body of a PLY described by trimesh's parsed header."""
-    pos = data.index(b"\n", data.index(b"end_header")) + 1
+def _ply_ascii_elements(name, data, header):
+    """Read the ASCII body: one record per non-blank line, element after element.
+
+    Returns ``{element: {property: values}}``, a list property as
+    ``(flat items, counts)``. Values are read as float64 and cast to the
+    declared type, as a PLY reader that honours the header does.
+    """
+    body = data[header.body :]
+    u = np.frombuffer(body, dtype=np.uint8)
+    ws = (u == 32) | (u == 9) | (u == 10) | (u == 13) | (u == 11) | (u == 12)
+    starts = ~ws
+    starts[1:] &= ws[:-1]
+    newlines = np.flatnonzero(u == 10)
+    line_of_token = np.searchsorted(newlines, np.flatnonzero(starts))
+    per_line = np.bincount(line_of_token, minlength=newlines.size + 1)
+    records = np.flatnonzero(per_line)  # body line index of each record
+    widths = per_line[records]
+    offsets = np.concatenate(([0], np.cumsum(widths)))
+    tokens = body.decode("latin-1").split()
+    # only the records the header declares are read; anything after is ignored
+    n_records = min(sum(e.length for e in header.elements), records.size)
+    used = int(offsets[n_records])
+    try:
+        values = np.array(tokens[:used], dtype=np.float64)
+    except ValueError:
+        for i, tok in enumerate(tokens[:used]):
+            try:
+                float(tok)
+            except ValueError:
+                rec = int(np.searchsorted(offsets, i, side="right")) - 1
+                raise ReadError(
+                    f"{name}: line {header.n_lines + 1 + int(records[rec])}: "
+                    f"expected a number, got {tok[:20]!r}"
+                ) from None
+        raise
     out = {}
-    for key, element in elements.items():
-        n = int(element["length"])
-        props = list(element["properties"].items())
-        if not any("$LIST" in dt for _, dt in props):
-            dtype = np.dtype([(k, dt) for k, dt in props])
+    row = 0
+    for element in header.elements:
+        n = element.length
+        if n == 0:
+            out[element.name] = {p.name: _ply_empty(p) for p in element.properties}
+            continue
+        if row + n > records.size:
+            raise ReadError(
+                f"{name}: file is truncated (expected {n} {element.name} records, "
+                f"found {records.size - row})"
+            )
+        rows = slice(row, row + n)
+        lineno = header.n_lines + 1 + records[rows]
+        out[element.name] = _ply_ascii_element(
+            name, element, values, offsets[row : row + n], widths[rows], lineno
+        )
+        row += n
+    return out
+
+
+def _ply_empty(prop):
+    if prop.count is None:
+        return np.zeros(0, dtype=prop.dtype)
+    return np.zeros(0, dtype=prop.dtype), np.zeros(0, dtype=np.int64)
+
+
+def _ply_ascii_element(name, element, values, start, width, lineno):
+    """Columns of one ASCII element, `start`/`width` its records' token spans."""
+    props = element.properties
+
+    def bad_width(i, expected):
+        raise ReadError(
+            f"{name}: line {int(lineno[i])}: {element.name} record has {int(width[i])} values, "
+            f"expected {int(expected)}"
+        )
+
+    n_lists = sum(p.count is not None for p in props)
+    if n_lists <= 1:
+        # one list at most: its count sits at a fixed column, so every
+        # record's layout follows from that count (vectorised, any lengths)
+        at = next((i for i, p in enumerate(props) if p.count is not None), len(props))
+        after = len(props) - at - 1 if n_lists else 0
+        if n_lists:
+            if (width < at + 1).any():
+                bad_width(np.flatnonzero(width < at + 1)[0], at + 1)
+            raw = values[start + at]
+            with np.errstate(invalid="ignore", over="ignore"):
+                counts = raw.astype(props[at].count).astype(np.int64)
+            if (counts != raw).any() or (counts < 0).any():
+                i = int(np.flatnonzero((counts != raw) | (counts < 0))[0])
+                raise ReadError(
+                    f"{name}: line {int(lineno[i])}: bad list length {float(raw[i])!r} in {element.name} record"
+                )
+        else:
+            counts = np.zeros(start.size, dtype=np.int64)
+        expected = len(props) + counts  # a list's count is one value too
+        wrong = np.flatnonzero(width != expected)
+        if wrong.size:
+            bad_width(wrong[0], expected[wrong[0]])
+        columns = {}
+        for i, p in enumerate(props[:at]):
+            columns[p.name] = values[start + i].astype(p.dtype)
+        if n_lists:
+            first = start + at + 1
+            if counts.size and (counts == counts[0]).all():
+                items = values[first[:, None] + np.arange(counts[0])].reshape(-1)
+            else:
+                total = int(counts.sum())
+                base = np.repeat(first - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+                items = values[base + np.arange(total)]
+            columns[props[at].name] = (items.astype(props[at].dtype), counts)
+            tail = first + counts
+            for i, p in enumerate(props[at + 1 :]):
+                columns[p.name] = values[tail + i].astype(p.dtype)
+        return columns
+    # several lists: record by record
+    columns = {p.name: [] for p in props}
+    for r in range(start.size):
+        pos = int(start[r])
+        end = pos + int(width[r])
+        for p in props:
+            count = 1
+            if p.count is not None:
+                raw = values[pos] if pos < end else np.nan
+                with np.errstate(invalid="ignore", over="ignore"):
+                    count = int(np.asarray(raw).astype(p.count))
+                if count != raw or count < 0:
+                    raise ReadError(
+                        f"{name}: line {int(lineno[r])}: bad list length {float(raw)!r} in {element.name} record"
+                    )
+                pos += 1
+            if pos + count > end:
+                raise ReadError(
+                    f"{name}: line {int(lineno[r])}: {element.name} record is too short "
+                    f"({int(width[r])} values)"
+                )
+            columns[p.name].append(values[pos : pos + count].astype(p.dtype))
+            pos += count
+        if pos != end:
+            bad_width(r, pos - int(start[r]))
+    out = {}
+    for p in props:
+        parts = columns[p.name]
+        if p.count is None:
+            out[p.name] = np.concatenate(parts)
+        else:
+            counts = np.array([a.size for a in parts], dtype=np.int64)
+            out[p.name] = (np.concatenate(parts), counts)
+    return out
+
+
+def _ply_binary_elements(name, data, header):
+    """Read a binary PLY body; same result layout as `_ply_ascii_elements`."""
+    pos = header.body
+    out = {}
+    for element in header.elements:
+        key, n, props = element.name, element.length, element.properties
+        if not any(p.count is not None for p in props):
+            dtype = np.dtype([(p.name, p.dtype) for p in props])
             if pos + n * dtype.itemsize > len(data):
                 found = (len(data) - pos) // max(dtype.itemsize, 1)
                 raise ReadError(
@@ -637,67 +941,77 @@ def _ply_binary_elements(name, data, elements):
                 )
             arr = np.frombuffer(data, dtype=dtype, count=n, offset=pos)
             pos += n * dtype.itemsize
-            out[key] = {"data": {k: arr[k] for k, _ in props}}
+            out[key] = {p.name: arr[p.name] for p in props}
             continue
-        layout = []
-        for k, dt in props:
-            if "$LIST" in dt:
-                count_dt, item_dt = dt.split("($LIST,)")
-                layout.append((k, np.dtype(count_dt.strip(" ,")), np.dtype(item_dt)))
-            else:
-                layout.append((k, None, np.dtype(dt)))
-        fixed = _ply_constant_lists(data, pos, n, layout)
+        fixed = _ply_constant_lists(data, pos, n, props)
         if fixed is not None:
             arr, size = fixed
             pos += size
-            out[key] = {"data": {k: arr[k] for k, _ in props}}
+            columns = {}
+            for p in props:
+                if p.count is None:
+                    columns[p.name] = arr[p.name]
+                else:
+                    items = arr[p.name]
+                    counts = np.full(n, items.shape[1], dtype=np.int64)
+                    columns[p.name] = (items.reshape(-1), counts)
+            out[key] = columns
             continue
-        columns = {k: [] for k, _ in props}
+        columns = {p.name: [] for p in props}
         for row in range(n):
-            for k, count_dt, item_dt in layout:
+            for p in props:
                 count = 1
-                if count_dt is not None:
-                    if pos + count_dt.itemsize > len(data):
+                if p.count is not None:
+                    if pos + p.count.itemsize > len(data):
                         raise ReadError(
                             f"{name}: file is truncated (expected {n} {key} records, found {row})"
                         )
-                    count = int(np.frombuffer(data, dtype=count_dt, count=1, offset=pos)[0])
-                    pos += count_dt.itemsize
-                if pos + count * item_dt.itemsize > len(data):
+                    count = int(np.frombuffer(data, dtype=p.count, count=1, offset=pos)[0])
+                    pos += p.count.itemsize
+                if pos + count * p.dtype.itemsize > len(data):
                     raise ReadError(
                         f"{name}: file is truncated (expected {n} {key} records, found {row})"
                     )
-                value = np.frombuffer(data, dtype=item_dt, count=count, offset=pos)
-                pos += count * item_dt.itemsize
-                columns[k].append(value if count_dt is not None else value[0])
-        out[key] = {"data": columns}
+                columns[p.name].append(np.frombuffer(data, dtype=p.dtype, count=count, offset=pos))
+                pos += count * p.dtype.itemsize
+        result = {}
+        for p in props:
+            parts = columns[p.name]
+            if p.count is None:
+                result[p.name] = np.concatenate(parts) if parts else _ply_empty(p)
+            elif parts:
+                counts = np.array([a.size for a in parts], dtype=np.int64)
+                result[p.name] = (np.concatenate(parts), counts)
+            else:
+                result[p.name] = _ply_empty(p)
+        out[key] = result
     return out
 
 
-def _ply_constant_lists(data, pos, n, layout):
+def _ply_constant_lists(data, pos, n, props):
     """Read all rows at once if every list has the length of the first row's.
 
     Returns ``(records, n_bytes)`` or None when the lengths vary.
     """
     fields = []
     offset = pos
-    for k, count_dt, item_dt in layout:
-        if count_dt is None:
-            fields.append((k, item_dt))
-            offset += item_dt.itemsize
+    for p in props:
+        if p.count is None:
+            fields.append((p.name, p.dtype))
+            offset += p.dtype.itemsize
             continue
-        if offset + count_dt.itemsize > len(data):
+        if offset + p.count.itemsize > len(data):
             return None
-        count = int(np.frombuffer(data, dtype=count_dt, count=1, offset=offset)[0])
-        fields.append((k + "\0count", count_dt))
-        fields.append((k, item_dt, (count,)))
-        offset += count_dt.itemsize + count * item_dt.itemsize
+        count = int(np.frombuffer(data, dtype=p.count, count=1, offset=offset)[0])
+        fields.append((p.name + "\0count", p.count))
+        fields.append((p.name, p.dtype, (count,)))
+        offset += p.count.itemsize + count * p.dtype.itemsize
     dtype = np.dtype(fields)
     if n == 0 or pos + n * dtype.itemsize > len(data):
         return None
     arr = np.frombuffer(data, dtype=dtype, count=n, offset=pos)
-    for k, count_dt, item_dt in layout:
-        if count_dt is not None and not (arr[k + "\0count"] == arr[k].shape[1]).all():
+    for p in props:
+        if p.count is not None and not (arr[p.name + "\0count"] == arr[p.name].shape[1]).all():
             return None
     return arr, n * dtype.itemsize
 
