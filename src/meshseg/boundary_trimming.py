@@ -416,6 +416,8 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     work = _Work(n, f.shape[0], topo.edges.shape[0])
     cos_limit = -math.cos(math.radians(angle))
     edge_len = _edge_lengths(v, topo.edges)
+    slot_len, slot_faces = _slot_data(vadj[0], vadj[2], edge_len, topo.edge_face_offsets,
+                                      topo.edge_faces)
     normals, areas, degenerate = face_geometry(v, f)
     fp = topo.face_pairs
     # The dots as `pair_dots` evaluates them; numpy's arccos (not libm's).
@@ -447,7 +449,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         rn = _region_normals(lab, weighted, k)
         changed = _trim_pass(
             rough, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
-            vadj[0], vadj[1], vadj[2], coff, cverts, cedges, cpair, seg, cyclic, pred,
+            vadj[0], vadj[1], vadj[2], slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred,
             nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
             work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
             work.fmark, work.fvis, work.emark, work.stamp, work.tmark, work.tdist, work.tqueue,
@@ -1148,8 +1150,9 @@ def _heap_pop(hk, hi, size):
 
 
 @njit(cache=True)
-def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, vadj_off, vadj_nbr,
-              vadj_edge, mark, dist, ball_stamp, queue, loc, stamp, sdd, sint, hk, hi):
+def _shortest(src, dst, region, lim, bound, labels, e_off, e_faces, vadj_off, vadj_nbr,
+              vadj_edge, slot_len, slot_faces, mark, dist, ball_stamp, queue, loc, stamp, sdd,
+              sint, hk, hi):
     """Dijkstra from `src` to `dst` over edges of `region`'s faces inside the ball.
 
     The ball is ``queue[:nball]`` with ``loc`` its inverse and `mark`,
@@ -1158,8 +1161,10 @@ def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, va
     Vertices are settled by increasing (distance, position in the ball),
     the order of a linear scan that keeps the first minimum, so ties resolve
     the same way whatever the heap does. The per-vertex state (`sdd`;
-    `sint` rows: stamp, settled stamp, edge and vertex towards `src`) is
-    valid where stamped with this call's stamp, so nothing is cleared.
+    `sint` rows: stamp, settled stamp, edge and ball position towards
+    `src`) is indexed by ball position, so it stays in cache, and is valid
+    where stamped with this call's stamp, so nothing is cleared. Edge
+    lengths and faces come from the adjacency slots (`_slot_data`).
     """
     stamp[0] += 1
     ds = stamp[0]
@@ -1167,59 +1172,93 @@ def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, va
     sdone = sint[1]
     spe = sint[2]
     spv = sint[3]
-    sst[src] = ds
-    sdd[src] = 0.0
-    spe[src] = -1
-    spv[src] = -1
-    size = _heap_push(hk, hi, 0, 0.0, loc[src])
+    ls = loc[src]
+    ld = loc[dst]
+    sst[ls] = ds
+    sdd[ls] = 0.0
+    spe[ls] = -1
+    spv[ls] = -1
+    size = _heap_push(hk, hi, 0, 0.0, ls)
     found = False
     while size > 0:
         best = hk[0]
-        vu = queue[hi[0]]
+        lu = hi[0]
+        vu = queue[lu]
         size = _heap_pop(hk, hi, size)
-        if sdone[vu] == ds or best != sdd[vu]:
+        if sdone[lu] == ds or best != sdd[lu]:
             continue
         if best >= bound:
             break
-        if vu == dst:
+        if lu == ld:
             found = True
             break
-        sdone[vu] = ds
+        sdone[lu] = ds
         for j in range(vadj_off[vu], vadj_off[vu + 1]):
             w = vadj_nbr[j]
             if mark[w] != ball_stamp or dist[w] > lim:
                 continue
-            if sdone[w] == ds:
+            lw = loc[w]
+            if sdone[lw] == ds:
                 continue
-            e = vadj_edge[j]
-            if not _edge_touches(e, region, e_off, e_faces, labels):
+            fa = slot_faces[j, 0]
+            fb = slot_faces[j, 1]
+            if fb == -2:
+                if not _edge_touches(vadj_edge[j], region, e_off, e_faces, labels):
+                    continue
+            elif labels[fa] != region and (fb < 0 or labels[fb] != region):
                 continue
-            nd = best + _edge_len(vertices, vu, w)
-            if sst[w] != ds or nd < sdd[w]:
-                sst[w] = ds
-                sdd[w] = nd
-                spe[w] = e
-                spv[w] = vu
+            nd = best + slot_len[j]
+            if sst[lw] != ds or nd < sdd[lw]:
+                sst[lw] = ds
+                sdd[lw] = nd
+                spe[lw] = vadj_edge[j]
+                spv[lw] = lu
                 if nd < bound:
                     if size >= hk.shape[0]:
                         hk = np.concatenate((hk, np.empty(hk.shape[0], dtype=np.float64)))
                         hi = np.concatenate((hi, np.empty(hi.shape[0], dtype=np.int64)))
-                    size = _heap_push(hk, hi, size, nd, loc[w])
+                    size = _heap_push(hk, hi, size, nd, lw)
     if not found:
         return np.inf, np.zeros(0, dtype=np.int64)
     k = 0
-    i = dst
+    i = ld
     while spv[i] >= 0:
         k += 1
         i = spv[i]
     path = np.empty(k, dtype=np.int64)
-    i = dst
+    i = ld
     k = 0
     while spv[i] >= 0:
         path[k] = spe[i]
         k += 1
         i = spv[i]
-    return sdd[dst], path
+    return sdd[ld], path
+
+
+@njit(cache=True)
+def _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces):
+    """Per vertex-adjacency slot: the edge's length and its faces.
+
+    ``faces[j] = (f, g)`` for an edge of two faces, ``(f, -1)`` for a
+    mesh-border edge and ``(-2, -2)`` otherwise (look the faces up).
+    """
+    s = vadj_edge.shape[0]
+    length = np.empty(s, dtype=np.float64)
+    faces = np.empty((s, 2), dtype=np.int64)
+    for j in range(s):
+        e = vadj_edge[j]
+        length[j] = edge_len[e]
+        c = e_off[e + 1] - e_off[e]
+        if c == 2:
+            faces[j, 0] = e_faces[e_off[e]]
+            faces[j, 1] = e_faces[e_off[e] + 1]
+        elif c == 1:
+            faces[j, 0] = e_faces[e_off[e]]
+            faces[j, 1] = -1
+        else:
+            faces[j, 0] = -2
+            faces[j, 1] = -2
+    return length, faces
 
 
 @njit(cache=True)
@@ -1258,7 +1297,7 @@ def _touch(fs, nf, faces, depth, vadj_off, vadj_nbr, mark, dist, queue, stamp, t
 
 @njit(cache=True)
 def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edges,
-                e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, dirty, vmark, vdist,
+                e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, dirty, vmark, vdist,
                 vloc, queue, fmark, fvis, emark, stamp, ball_stamp, reach, tmark, tdist, tqueue,
                 touch, clock, sdd, sint, hk, hi):
     """D7b: move the faces enclosed by the detour and the shorter shortest path.
@@ -1280,11 +1319,11 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
     # No path is shorter than the straight line (the margin covers rounding).
     if _edge_len(vertices, src, dst) * (1.0 - 1e-12) >= limit:
         return 0
-    la, pa = _shortest(src, dst, ra, order + 1, limit, vertices, labels, e_off, e_faces, vadj_off,
-                       vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc, stamp, sdd,
+    la, pa = _shortest(src, dst, ra, order + 1, limit, labels, e_off, e_faces, vadj_off,
+                       vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue, vloc, stamp, sdd,
                        sint, hk, hi)
-    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), vertices, labels, e_off, e_faces,
-                       vadj_off, vadj_nbr, vadj_edge, vmark, vdist, ball_stamp, queue, vloc,
+    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), labels, e_off, e_faces,
+                       vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue, vloc,
                        stamp, sdd, sint, hk, hi)
     if lb < la:
         x, y, lp, path = rb, ra, lb, pb
@@ -1625,7 +1664,7 @@ def _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po, plen, 
 
 @njit(cache=True)
 def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
-               vadj_edge, coff, cverts, cedges, cpair, seg, cyclic, pred, nb_off, nb_ids,
+               vadj_edge, slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred, nb_off, nb_ids,
                on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty, vmark, vdist,
                vloc, queue, rmark, fmark, fvis, emark, stamp, tmark, tdist, tqueue, touch, clock,
                sdd, sint, hk, hi, rec, keys, walk_at, pcoff, pcverts, pseg, pcpair, pcyclic,
@@ -1764,6 +1803,7 @@ def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, v
                             de[i] = cedges[o + _cpos(iv + i, length, cyc, bwd)]
                     res = _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels,
                                       face_edges, e_off, e_faces, vadj_off, vadj_nbr, vadj_edge,
+                                      slot_len, slot_faces,
                                       dirty, vmark, vdist, vloc, queue, fmark, fvis, emark,
                                       stamp, bs, reach, tmark, tdist, tqueue, touch, clock,
                                       sdd, sint, hk, hi)
