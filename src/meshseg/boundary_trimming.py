@@ -1150,7 +1150,7 @@ def _heap_pop(hk, hi, size):
 
 
 @njit(cache=True)
-def _shortest(src, dst, region, lim, bound, labels, e_off, e_faces, vadj_off, vadj_nbr,
+def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, vadj_off, vadj_nbr,
               vadj_edge, slot_len, slot_faces, mark, dist, ball_stamp, queue, loc, stamp, sdd,
               sint, hk, hi):
     """Dijkstra from `src` to `dst` over edges of `region`'s faces inside the ball.
@@ -1165,7 +1165,14 @@ def _shortest(src, dst, region, lim, bound, labels, e_off, e_faces, vadj_off, va
     `src`) is indexed by ball position, so it stays in cache, and is valid
     where stamped with this call's stamp, so nothing is cleared. Edge
     lengths and faces come from the adjacency slots (`_slot_data`).
+
+    A vertex whose distance plus its straight line to `dst` reaches `bound`
+    (with a margin far above rounding) is labelled but not queued: no path
+    through it is shorter than `bound`, so it can neither be on the result
+    nor give a vertex of the result its predecessor, and the result is the
+    same as without the cut.
     """
+    cut = bound * (1.0 + 1e-9)
     stamp[0] += 1
     ds = stamp[0]
     sst = sint[0]
@@ -1213,7 +1220,7 @@ def _shortest(src, dst, region, lim, bound, labels, e_off, e_faces, vadj_off, va
                 sdd[lw] = nd
                 spe[lw] = vadj_edge[j]
                 spv[lw] = lu
-                if nd < bound:
+                if nd < bound and (w == dst or nd + _edge_len(vertices, w, dst) < cut):
                     if size >= hk.shape[0]:
                         hk = np.concatenate((hk, np.empty(hk.shape[0], dtype=np.float64)))
                         hi = np.concatenate((hi, np.empty(hi.shape[0], dtype=np.int64)))
@@ -1319,10 +1326,10 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
     # No path is shorter than the straight line (the margin covers rounding).
     if _edge_len(vertices, src, dst) * (1.0 - 1e-12) >= limit:
         return 0
-    la, pa = _shortest(src, dst, ra, order + 1, limit, labels, e_off, e_faces, vadj_off,
+    la, pa = _shortest(src, dst, ra, order + 1, limit, vertices, labels, e_off, e_faces, vadj_off,
                        vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue, vloc, stamp, sdd,
                        sint, hk, hi)
-    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), labels, e_off, e_faces,
+    lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), vertices, labels, e_off, e_faces,
                        vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue, vloc,
                        stamp, sdd, sint, hk, hi)
     if lb < la:
