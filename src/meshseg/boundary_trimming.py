@@ -428,9 +428,12 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     # Walk records of the previous pass, found by their first directed edge.
     walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int64)
     prev = _no_walks()
+    # Edges that may be boundary edges: all at first, then the previous
+    # boundary edges and the edges at vertices of faces that moved.
+    candidates = None
     for _ in range(MAX_PASSES):
-        coff, cverts, cedges, cpair, seg, junction, partner = _chains_of(
-            v, lab, topo, vadj, angle, border_fixed=True
+        coff, cverts, cedges, cpair, seg, junction, partner, bedges = _chains_of(
+            v, lab, topo, vadj, angle, border_fixed=True, candidates=candidates
         )
         nc = cpair.shape[0]
         first = cverts[coff[:-1]]
@@ -457,6 +460,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         )
         if changed == 0:
             break
+        candidates = _candidate_edges(bedges, work.dirty, vadj[0], vadj[2], topo.edges.shape[0])
         old_keys = prev[-1]
         walk_at[old_keys[old_keys >= 0]] = -1
         hit = np.flatnonzero(keys.reshape(-1) >= 0)
@@ -707,15 +711,22 @@ def _loop_points(points):
     return np.ascontiguousarray(p, dtype=np.float64)
 
 
-def _chains_of(v, lab, topo, vadj, angle, *, border_fixed):
-    """Chains of `lab` with their segment-vertex flags."""
-    is_bnd, bdeg, junction = _classify(
+def _chains_of(v, lab, topo, vadj, angle, *, border_fixed, candidates=None):
+    """Chains of `lab` with their segment-vertex flags.
+
+    `candidates` (ascending edge ids) must hold every boundary edge of `lab`
+    (default: all edges); only those are looked at. With ``border_fixed``
+    the boundary edges come back as an eighth item.
+    """
+    if candidates is None:
+        candidates = np.arange(topo.edges.shape[0], dtype=np.int64)
+    is_bnd, bdeg, junction, bverts, bedges = _classify(
         lab, topo.n_vertices, topo.edges, topo.edge_face_offsets, topo.edge_faces,
-        topo.vertex_face_offsets, topo.vertex_faces,
+        topo.vertex_face_offsets, topo.vertex_faces, candidates,
     )
     coff, cverts, cedges, cpair = _trace_chains(
         topo.edges, topo.edge_face_offsets, topo.edge_faces, lab, is_bnd, bdeg, junction,
-        vadj[0], vadj[1], vadj[2],
+        vadj[0], vadj[1], vadj[2], bverts, bedges.shape[0],
     )
     nc = cpair.shape[0]
     first = cverts[coff[:-1]]
@@ -734,6 +745,8 @@ def _chains_of(v, lab, topo, vadj, angle, *, border_fixed):
         if nc
         else np.zeros(0, bool)
     )
+    if border_fixed:
+        return coff, cverts, cedges, cpair, seg, junction, partner, bedges
     return coff, cverts, cedges, cpair, seg, junction, partner
 
 
@@ -855,6 +868,38 @@ def _vertex_adjacency(edges, n):
 
 
 @njit(cache=True)
+def _candidate_edges(bedges, dirty, vadj_off, vadj_edge, ne):
+    """Ascending ids of `bedges` and of the edges at `dirty` vertices."""
+    mark = np.zeros(ne, dtype=np.bool_)
+    count = 0
+    for e in bedges:
+        mark[e] = True
+        count += 1
+    for v in range(dirty.shape[0]):
+        if dirty[v]:
+            for j in range(vadj_off[v], vadj_off[v + 1]):
+                e = vadj_edge[j]
+                if not mark[e]:
+                    mark[e] = True
+                    count += 1
+    out = np.empty(count, dtype=np.int64)
+    k = 0
+    for e in bedges:
+        mark[e] = False
+        out[k] = e
+        k += 1
+    for v in range(dirty.shape[0]):
+        if dirty[v]:
+            for j in range(vadj_off[v], vadj_off[v + 1]):
+                e = vadj_edge[j]
+                if mark[e]:
+                    mark[e] = False
+                    out[k] = e
+                    k += 1
+    return np.sort(out[:k])
+
+
+@njit(cache=True)
 def _group_faces(labels, k):
     """CSR of the faces of each label ``0..k-1`` (ascending)."""
     m = labels.shape[0]
@@ -872,14 +917,21 @@ def _group_faces(labels, k):
 
 
 @njit(cache=True)
-def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
-    """Boundary edges, boundary degree of each vertex and junctions."""
+def _classify(labels, n, edges, e_off, e_faces, vf_off, vf, candidates):
+    """Boundary edges, boundary degree of each vertex and junctions.
+
+    Only the `candidates` (ascending edge ids, a superset of the boundary
+    edges) are looked at. Also returns the boundary vertices and the
+    boundary edges, ascending.
+    """
     ne = edges.shape[0]
     is_bnd = np.zeros(ne, dtype=np.bool_)
     bdeg = np.zeros(n, dtype=np.int64)
     border = np.zeros(n, dtype=np.bool_)
     nonmanifold = np.zeros(n, dtype=np.bool_)
-    for e in range(ne):
+    bedges = np.empty(candidates.shape[0], dtype=np.int64)
+    nbe = 0
+    for e in candidates:
         s, t = e_off[e], e_off[e + 1]
         if t == s:
             continue
@@ -900,12 +952,23 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
                 nonmanifold[edges[e, 0]] = True
                 nonmanifold[edges[e, 1]] = True
         is_bnd[e] = True
+        bedges[nbe] = e
+        nbe += 1
         bdeg[edges[e, 0]] += 1
         bdeg[edges[e, 1]] += 1
+    bverts = np.empty(2 * nbe, dtype=np.int64)
+    nbv = 0
+    for i in range(nbe):
+        for j in range(2):
+            v = edges[bedges[i], j]
+            if bdeg[v] > 0:
+                bverts[nbv] = v
+                nbv += 1
+                bdeg[v] = -bdeg[v]  # collected
+    bverts = np.sort(bverts[:nbv])
     junction = np.zeros(n, dtype=np.bool_)
-    for v in range(n):
-        if bdeg[v] == 0:
-            continue
+    for v in bverts:
+        bdeg[v] = -bdeg[v]
         if bdeg[v] != 2 or nonmanifold[v]:
             junction[v] = True
             continue
@@ -926,7 +989,7 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf):
             sides += 1
         if sides >= 3:
             junction[v] = True
-    return is_bnd, bdeg, junction
+    return is_bnd, bdeg, junction, bverts, bedges[:nbe].copy()
 
 
 @njit(cache=True)
@@ -940,7 +1003,7 @@ def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used):
 
 @njit(cache=True)
 def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_off, vadj_nbr,
-                  vadj_edge):
+                  vadj_edge, bverts, nb):
     """Chains: paths from junction to junction, then junction-free cycles.
 
     Deterministic: junctions by increasing vertex id, their boundary edges
@@ -950,11 +1013,6 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
     mesh border, else the smallest and largest label of its faces.
     """
     ne = edges.shape[0]
-    n = junction.shape[0]
-    nb = 0
-    for e in range(ne):
-        if is_bnd[e]:
-            nb += 1
     cverts = np.empty(2 * nb + 1, dtype=np.int64)
     cedges = -np.ones(2 * nb + 1, dtype=np.int64)
     coff = np.zeros(nb + 1, dtype=np.int64)
@@ -963,8 +1021,8 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
     nc = 0
     pos = 0
     for phase in range(2):
-        for v in range(n):
-            if bdeg[v] == 0 or junction[v] != (phase == 0):
+        for v in bverts:
+            if junction[v] != (phase == 0):
                 continue
             while True:
                 e = _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used)
