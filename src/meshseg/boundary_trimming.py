@@ -431,9 +431,13 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     # Edges that may be boundary edges: all at first, then the previous
     # boundary edges and the edges at vertices of faces that moved.
     candidates = None
+    scratch = _ChainScratch(n, topo.edges.shape[0])
+    stale = None
+    pair_off = _first_face_offsets(fp, f.shape[0])
+    on_boundary = np.zeros(n, dtype=np.bool_)
     for _ in range(MAX_PASSES):
         coff, cverts, cedges, cpair, seg, junction, partner, bedges = _chains_of(
-            v, lab, topo, vadj, angle, border_fixed=True, candidates=candidates
+            v, lab, topo, vadj, angle, border_fixed=True, candidates=candidates, scratch=scratch
         )
         nc = cpair.shape[0]
         first = cverts[coff[:-1]]
@@ -443,12 +447,18 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         keys = -np.ones((cverts.shape[0], 2), dtype=np.int64)
         k = int(lab.max()) + 1
         nb_off, nb_ids, on_border = _region_neighbours(coff, cedges, cpair, edge_len, k)
-        on_boundary = np.zeros(n, dtype=np.bool_)
-        on_boundary[cverts] = True
+        on_boundary[scratch.bverts] = True  # the chain vertices
         reg_off, reg_faces = _group_faces(lab, k)
+        if stale is None:
+            rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
+            rn = _region_normals(lab, weighted, k)
+        else:
+            # Only regions with faces at moved faces' vertices changed; the
+            # others keep their values (the same sums, in the same order).
+            rough, rn = rough[:k], rn[:k]
+            _update_region_stats(stale, reg_off, reg_faces, lab, weighted, pair_off,
+                                 topo.face_pairs, pair_angle, ROUGH_ANGLE, rough, rn)
         work.dirty[:] = False
-        rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
-        rn = _region_normals(lab, weighted, k)
         changed = _trim_pass(
             rough, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
             vadj[0], vadj[1], vadj[2], slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred,
@@ -460,6 +470,8 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         )
         if changed == 0:
             break
+        on_boundary[scratch.bverts] = False
+        stale = _stale_regions(work.dirty, topo.vertex_face_offsets, topo.vertex_faces, lab, k)
         candidates = _candidate_edges(bedges, work.dirty, vadj[0], vadj[2], topo.edges.shape[0])
         old_keys = prev[-1]
         walk_at[old_keys[old_keys >= 0]] = -1
@@ -656,6 +668,71 @@ def _split_kernel(labels, pairs):
     return out
 
 
+@njit(cache=True)
+def _first_face_offsets(pairs, m):
+    """CSR offsets of the face pairs by first face (they are sorted by it)."""
+    off = np.zeros(m + 1, dtype=np.int64)
+    for i in range(pairs.shape[0]):
+        off[pairs[i, 0] + 1] += 1
+    for f in range(m):
+        off[f + 1] += off[f]
+    return off
+
+
+@njit(cache=True)
+def _stale_regions(dirty, vf_off, vf, labels, k):
+    """(k,) bool: regions with a face at a `dirty` vertex (all that gained or lost faces)."""
+    out = np.zeros(k, dtype=np.bool_)
+    for v in range(dirty.shape[0]):
+        if dirty[v]:
+            for i in range(vf_off[v], vf_off[v + 1]):
+                out[labels[vf[i]]] = True
+    return out
+
+
+@njit(cache=True)
+def _update_region_stats(stale, reg_off, reg_faces, labels, weighted, pair_off, pairs,
+                         pair_angle, rough_angle, rough, rn):
+    """Recompute `rough` and `rn` of the `stale` regions in place.
+
+    A region's faces ascending and each face's pairs ascending visit its
+    pairs in pair order and its faces in face order: the sums are those of
+    `_rough_kernel` and `_region_normals_kernel` bit for bit.
+    """
+    for r in range(rough.shape[0]):
+        if not stale[r]:
+            continue
+        total = 0.0
+        count = 0
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for i in range(reg_off[r], reg_off[r + 1]):
+            f = reg_faces[i]
+            s0 += weighted[f, 0]
+            s1 += weighted[f, 1]
+            s2 += weighted[f, 2]
+            for p in range(pair_off[f], pair_off[f + 1]):
+                if labels[pairs[p, 1]] == r and not np.isnan(pair_angle[p]):
+                    total += pair_angle[p]
+                    count += 1
+        if count < MIN_PAIRS:
+            rough[r] = -1
+        elif total / count >= rough_angle:
+            rough[r] = 1
+        else:
+            rough[r] = 0
+        ln = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        if ln > 0:
+            rn[r, 0] = s0 / ln
+            rn[r, 1] = s1 / ln
+            rn[r, 2] = s2 / ln
+        else:
+            rn[r, 0] = 0.0
+            rn[r, 1] = 0.0
+            rn[r, 2] = 0.0
+
+
 def _no_walks():
     """The previous-pass walk data before the first pass: no chains, no walks."""
     e = np.zeros(0, dtype=np.int64)
@@ -711,22 +788,48 @@ def _loop_points(points):
     return np.ascontiguousarray(p, dtype=np.float64)
 
 
-def _chains_of(v, lab, topo, vadj, angle, *, border_fixed, candidates=None):
+class _ChainScratch:
+    """Mesh-sized flags of `_classify` and `_trace_chains`, kept between passes.
+
+    Only the entries of the last call's boundary edges and vertices are ever
+    set; the next call clears just those instead of allocating.
+    """
+
+    def __init__(self, n, ne):
+        self.is_bnd = np.zeros(ne, dtype=np.bool_)
+        self.used = np.zeros(ne, dtype=np.bool_)
+        self.bdeg = np.zeros(n, dtype=np.int64)
+        self.border = np.zeros(n, dtype=np.bool_)
+        self.nonmanifold = np.zeros(n, dtype=np.bool_)
+        self.junction = np.zeros(n, dtype=np.bool_)
+        self.bedges = np.zeros(0, dtype=np.int64)
+        self.bverts = np.zeros(0, dtype=np.int64)
+
+
+def _chains_of(v, lab, topo, vadj, angle, *, border_fixed, candidates=None, scratch=None):
     """Chains of `lab` with their segment-vertex flags.
 
     `candidates` (ascending edge ids) must hold every boundary edge of `lab`
     (default: all edges); only those are looked at. With ``border_fixed``
-    the boundary edges come back as an eighth item.
+    the boundary edges come back as an eighth item. `scratch`
+    (`_ChainScratch`) is reused; the junction flags returned are its own,
+    valid until the next call.
     """
     if candidates is None:
         candidates = np.arange(topo.edges.shape[0], dtype=np.int64)
-    is_bnd, bdeg, junction, bverts, bedges = _classify(
-        lab, topo.n_vertices, topo.edges, topo.edge_face_offsets, topo.edge_faces,
-        topo.vertex_face_offsets, topo.vertex_faces, candidates,
+    if scratch is None:
+        scratch = _ChainScratch(topo.n_vertices, topo.edges.shape[0])
+    sc = scratch
+    bverts, bedges = _classify(
+        lab, topo.edges, topo.edge_face_offsets, topo.edge_faces,
+        topo.vertex_face_offsets, topo.vertex_faces, candidates, sc.is_bnd, sc.used, sc.bdeg,
+        sc.border, sc.nonmanifold, sc.junction, sc.bedges, sc.bverts,
     )
+    sc.bedges, sc.bverts = bedges, bverts
+    is_bnd, bdeg, junction = sc.is_bnd, sc.bdeg, sc.junction
     coff, cverts, cedges, cpair = _trace_chains(
         topo.edges, topo.edge_face_offsets, topo.edge_faces, lab, is_bnd, bdeg, junction,
-        vadj[0], vadj[1], vadj[2], bverts, bedges.shape[0],
+        vadj[0], vadj[1], vadj[2], bverts, bedges.shape[0], sc.used,
     )
     nc = cpair.shape[0]
     first = cverts[coff[:-1]]
@@ -917,18 +1020,24 @@ def _group_faces(labels, k):
 
 
 @njit(cache=True)
-def _classify(labels, n, edges, e_off, e_faces, vf_off, vf, candidates):
+def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, is_bnd, used, bdeg, border,
+              nonmanifold, junction, old_edges, old_verts):
     """Boundary edges, boundary degree of each vertex and junctions.
 
-    Only the `candidates` (ascending edge ids, a superset of the boundary
-    edges) are looked at. Also returns the boundary vertices and the
-    boundary edges, ascending.
+    Fills the flags `is_bnd`, `bdeg` and `junction` (after clearing them and
+    `used`, `border`, `nonmanifold` on `old_edges` / `old_verts`, the
+    previous call's result). Only the `candidates` (ascending edge ids, a
+    superset of the boundary edges) are looked at. Returns the boundary
+    vertices and the boundary edges, ascending.
     """
-    ne = edges.shape[0]
-    is_bnd = np.zeros(ne, dtype=np.bool_)
-    bdeg = np.zeros(n, dtype=np.int64)
-    border = np.zeros(n, dtype=np.bool_)
-    nonmanifold = np.zeros(n, dtype=np.bool_)
+    for e in old_edges:
+        is_bnd[e] = False
+        used[e] = False
+    for v in old_verts:
+        bdeg[v] = 0
+        border[v] = False
+        nonmanifold[v] = False
+        junction[v] = False
     bedges = np.empty(candidates.shape[0], dtype=np.int64)
     nbe = 0
     for e in candidates:
@@ -966,7 +1075,6 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf, candidates):
                 nbv += 1
                 bdeg[v] = -bdeg[v]  # collected
     bverts = np.sort(bverts[:nbv])
-    junction = np.zeros(n, dtype=np.bool_)
     for v in bverts:
         bdeg[v] = -bdeg[v]
         if bdeg[v] != 2 or nonmanifold[v]:
@@ -989,7 +1097,7 @@ def _classify(labels, n, edges, e_off, e_faces, vf_off, vf, candidates):
             sides += 1
         if sides >= 3:
             junction[v] = True
-    return is_bnd, bdeg, junction, bverts, bedges[:nbe].copy()
+    return bverts, bedges[:nbe].copy()
 
 
 @njit(cache=True)
@@ -1003,7 +1111,7 @@ def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used):
 
 @njit(cache=True)
 def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_off, vadj_nbr,
-                  vadj_edge, bverts, nb):
+                  vadj_edge, bverts, nb, used):
     """Chains: paths from junction to junction, then junction-free cycles.
 
     Deterministic: junctions by increasing vertex id, their boundary edges
@@ -1012,12 +1120,10 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
     The sides of a chain are those of its first edge: ``(-1, label)`` on the
     mesh border, else the smallest and largest label of its faces.
     """
-    ne = edges.shape[0]
     cverts = np.empty(2 * nb + 1, dtype=np.int64)
     cedges = -np.ones(2 * nb + 1, dtype=np.int64)
     coff = np.zeros(nb + 1, dtype=np.int64)
     cpair = np.empty((nb, 2), dtype=np.int64)
-    used = np.zeros(ne, dtype=np.bool_)
     nc = 0
     pos = 0
     for phase in range(2):
