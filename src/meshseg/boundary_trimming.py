@@ -22,7 +22,8 @@ order. Running per chain makes both sides of a chain agree on its
 segment-vertices, which the boundary network needs.
 
 Trimming repeats passes until a pass changes nothing (at most
-`MAX_PASSES`). Each pass recomputes the chains and then, in this order:
+`MAX_PASSES`). Each pass recomputes the chains (see the speed notes below)
+and then, in this order:
 
 1. **Small regions (D8, extended).** A region is *small* when it has at
    most ``2 * trim_order**2`` triangles (a noisy part is "a few
@@ -84,7 +85,17 @@ segment-vertex flags it passes) as a walk of the previous pass that failed
 cleanly, when no face label within ``trim_order + 2`` edges of its start
 has changed since (`_trim_pass`); such a walk would fail again. Later
 passes thus only walk near the previous changes. Shortest paths stop at
-the detour's length.
+the detour's length and do not queue a vertex whose distance plus its
+straight line to the target reaches that bound (such a vertex can be
+neither on the path found nor the predecessor of one of its vertices).
+What does not change between passes (edge lengths, face normals and
+areas, pair angles, the vertex adjacency with per-slot edge lengths and
+faces) is computed once per call. After the first pass, only the previous
+boundary edges and the edges at vertices of moved faces are classified,
+and only the regions with a face at such a vertex get their roughness and
+normal recomputed (the same sums in the same order). The final split into
+connected regions is one union-find kernel with `split_connected`'s
+output; it only splits input regions that were not connected.
 
 Region ids are compacted in the order of the input ids, not of the faces,
 so the result depends on the partition, the geometry and the vertex
@@ -461,7 +472,8 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         work.dirty[:] = False
         changed = _trim_pass(
             rough, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
-            vadj[0], vadj[1], vadj[2], slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred,
+            vadj[0], vadj[1], vadj[2], slot_len, slot_faces, coff, cverts, cedges, cpair, seg,
+            cyclic, pred,
             nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
             work.dirty, work.vmark, work.vdist, work.vloc, work.queue, work.rmark,
             work.fmark, work.fvis, work.emark, work.stamp, work.tmark, work.tdist, work.tqueue,
@@ -1512,7 +1524,8 @@ def _touch(fs, nf, faces, depth, vadj_off, vadj_nbr, mark, dist, queue, stamp, t
 
 @njit(cache=True)
 def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edges,
-                e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, dirty, vmark, vdist,
+                e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, dirty, vmark,
+                vdist,
                 vloc, queue, fmark, fvis, emark, stamp, ball_stamp, reach, tmark, tdist, tqueue,
                 touch, clock, sdd, sint, hk, hi):
     """D7b: move the faces enclosed by the detour and the shorter shortest path.
@@ -1535,10 +1548,12 @@ def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edge
     if _edge_len(vertices, src, dst) * (1.0 - 1e-12) >= limit:
         return 0
     la, pa = _shortest(src, dst, ra, order + 1, limit, vertices, labels, e_off, e_faces, vadj_off,
-                       vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue, vloc, stamp, sdd,
+                       vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue,
+                       vloc, stamp, sdd,
                        sint, hk, hi)
     lb, pb = _shortest(src, dst, rb, order + 1, min(la, limit), vertices, labels, e_off, e_faces,
-                       vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist, ball_stamp, queue, vloc,
+                       vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, vmark, vdist,
+                       ball_stamp, queue, vloc,
                        stamp, sdd, sint, hk, hi)
     if lb < la:
         x, y, lp, path = rb, ra, lb, pb
@@ -1879,7 +1894,8 @@ def _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po, plen, 
 
 @njit(cache=True)
 def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
-               vadj_edge, slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred, nb_off, nb_ids,
+               vadj_edge, slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred,
+               nb_off, nb_ids,
                on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty, vmark, vdist,
                vloc, queue, rmark, fmark, fvis, emark, stamp, tmark, tdist, tqueue, touch, clock,
                sdd, sint, hk, hi, rec, keys, walk_at, pcoff, pcverts, pseg, pcpair, pcyclic,
