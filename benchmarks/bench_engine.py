@@ -160,6 +160,17 @@ def main(argv=None):
         print(json.dumps(run_one(args.one, args.repeat, args.trim)))
         return 0
     rows = []
+    # First-call cost with an empty numba cache (compilation), in a process
+    # of its own, so the timed runs below see only the cached kernels.
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        cmd = [sys.executable, __file__, "--one", "icosphere2", "--repeat", "1"]
+        if args.trim:
+            cmd.append("--trim")
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
+        compile_s = json.loads(out.strip().splitlines()[-1])["first_call_s"]
     for name in args.meshes:
         cmd = [sys.executable, __file__, "--one", name, "--repeat", str(args.repeat)]
         if args.trim:
@@ -192,6 +203,8 @@ def main(argv=None):
             line + f" {r['meshseg_s']:.3f} | {r['trimesh_s']:.3f} | {r['ratio']:.2f} | "
             f"{counts} | {r['peak_bytes_per_face']:.0f} | {r['first_call_s']:.2f} |"
         )
+    print(f"\nfirst call with an empty numba cache (compiling every kernel): {compile_s:.1f} s; "
+          "'first call s' above is the first call of a process with the cache filled")
     per_face = {r["mesh"]: r["meshseg_s"] / r["faces"] for r in rows}
     if "icosphere6" in per_face and "icosphere8" in per_face:
         print(f"\ntime per face, 1.31M vs 82k: {per_face['icosphere8'] / per_face['icosphere6']:.2f}x")
