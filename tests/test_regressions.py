@@ -86,3 +86,22 @@ def test_near_tie_decisions_match_the_definition():
             )
             checked += 1
     assert checked == 120
+
+
+def test_opposite_cones_in_the_all_pairs_path():
+    # Unoriented, tri_angle >= 45 (the all-pairs path): two regions whose
+    # cone axes are exactly opposite made the merged cone's axis 0/0.
+    v = np.array(
+        [[-0.5, -1.0, -1.5], [-0.5, -1.0, 1.5], [-0.5, 1.0, -1.5], [-0.5, 1.0, 1.5],
+         [0.5, -1.0, -1.5], [0.5, -1.0, 1.5], [0.5, 1.0, -1.5], [0.5, 1.0, 1.5],
+         [19.24196574, 18.58883448, 20.04860946], [20.24196574, 18.58883448, 20.04860946],
+         [19.24196574, 19.58883448, 20.34860946], [19.52099738, 20.22260046, 20.1991887],
+         [20.52099738, 20.22260046, 20.1991887], [19.52099738, 21.22260046, 20.4991887]]
+    )
+    f = np.array(
+        [[1, 3, 0], [2, 7, 6], [0, 3, 2], [3, 7, 2], [7, 5, 6], [2, 4, 0], [4, 1, 0],
+         [5, 1, 4], [1, 7, 3], [6, 4, 2], [6, 5, 4], [8, 9, 10], [5, 7, 1], [11, 12, 13]]
+    )
+    for t in (46.0, 91.0, 135.0, 179.0):
+        got = merge_triangles(v, f, tri_angle=t, unoriented=True)
+        np.testing.assert_array_equal(got, naive.triangle_merging(v, f, t, True, True))

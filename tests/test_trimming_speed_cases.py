@@ -12,22 +12,39 @@ from meshseg.adjacency import build_topology
 from meshseg.boundary_trimming import (
     _compact_ids,
     _region_normals,
-    _split_connected,
     _weighted_normals,
     trim_boundaries,
 )
 from meshseg.geometry import face_geometry
-from meshseg.labels import split_connected
+from meshseg.labels import relabel_first_appearance, split_connected
 
 
 @PROPERTY
 @given(small_meshes(), st.integers(0, 2**32 - 1), st.integers(1, 8))
-def test_split_kernel_matches_split_connected(mesh, seed, k):
+def test_split_connected_equals_a_bfs(mesh, seed, k):
     v, f = mesh
     rng = np.random.default_rng(seed)
     lab = rng.integers(0, k, f.shape[0])
     pairs = build_topology(f, v.shape[0]).face_pairs
-    assert np.array_equal(_split_connected(lab, pairs), split_connected(lab, pairs))
+    # Reference: breadth-first search over same-label neighbours.
+    nbrs = [[] for _ in range(f.shape[0])]
+    for a, b in pairs.tolist():
+        if lab[a] == lab[b]:
+            nbrs[a].append(b)
+            nbrs[b].append(a)
+    comp = -np.ones(f.shape[0], dtype=np.int64)
+    for s in range(f.shape[0]):
+        if comp[s] >= 0:
+            continue
+        comp[s] = s
+        todo = [s]
+        while todo:
+            x = todo.pop()
+            for y in nbrs[x]:
+                if comp[y] < 0:
+                    comp[y] = s
+                    todo.append(y)
+    assert np.array_equal(split_connected(lab, pairs), relabel_first_appearance(comp))
 
 
 def test_compact_ids_is_the_unique_inverse():

@@ -94,8 +94,8 @@ faces) is computed once per call. After the first pass, only the previous
 boundary edges and the edges at vertices of moved faces are classified,
 and only the regions with a face at such a vertex get their roughness and
 normal recomputed (the same sums in the same order). The final split into
-connected regions is one union-find kernel with `split_connected`'s
-output; it only splits input regions that were not connected.
+connected regions (`meshseg.labels.split_connected`, one union-find
+kernel) only splits input regions that were not connected.
 
 Region ids are compacted in the order of the input ids, not of the faces,
 so the result depends on the partition, the geometry and the vertex
@@ -117,6 +117,7 @@ from numba import njit
 from meshseg._validate import check_angle, check_labels, check_mesh, check_positive_int
 from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
+from meshseg.labels import split_connected
 
 __all__ = [
     "MAX_PASSES",
@@ -491,7 +492,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
         walk_at[keys.reshape(-1)[hit]] = hit
         chain_of = np.repeat(np.arange(nc), np.diff(coff))
         prev = (coff, cverts, seg, cpair, cyclic, chain_of, rec, keys.reshape(-1))
-    return _split_connected(lab, topo.face_pairs)
+    return split_connected(lab, topo.face_pairs)
 
 
 # ----------------------------------------------------------------------------
@@ -633,51 +634,6 @@ def _rough_kernel(labels, face_pairs, pair_angle, k, rough_angle):
         elif total[r] / count[r] >= rough_angle:
             rough[r] = 1
     return rough
-
-
-def _split_connected(labels, face_pairs):
-    """`meshseg.labels.split_connected` in one kernel (same output)."""
-    return _split_kernel(labels, np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2))
-
-
-@njit(cache=True)
-def _split_kernel(labels, pairs):
-    """Edge-connected components of each label, numbered by first appearance.
-
-    The numbering depends only on the partition, so union-find over the
-    pairs and a scan of the faces in order give `split_connected`'s result.
-    """
-    m = labels.shape[0]
-    parent = np.arange(m)
-    for i in range(pairs.shape[0]):
-        a = pairs[i, 0]
-        b = pairs[i, 1]
-        if labels[a] != labels[b]:
-            continue
-        ra = a
-        while parent[ra] != ra:
-            parent[ra] = parent[parent[ra]]
-            ra = parent[ra]
-        rb = b
-        while parent[rb] != rb:
-            parent[rb] = parent[parent[rb]]
-            rb = parent[rb]
-        if ra < rb:
-            parent[rb] = ra
-        elif rb < ra:
-            parent[ra] = rb
-    out = np.empty(m, dtype=np.int64)
-    new = -np.ones(m, dtype=np.int64)
-    k = 0
-    for f in range(m):
-        r = f
-        while parent[r] != r:
-            r = parent[r]
-        if new[r] < 0:
-            new[r] = k
-            k += 1
-        out[f] = new[r]
-    return out
 
 
 @njit(cache=True)

@@ -59,7 +59,7 @@ def split_connected(labels, face_pairs):
     """
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     pairs = np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2)
-    return relabel_first_appearance(_components_within(labels, pairs))
+    return _split_kernel(labels, pairs)
 
 
 def region_pairs(labels, face_pairs):
@@ -84,19 +84,12 @@ def region_pairs(labels, face_pairs):
 
 
 @njit(cache=True)
-def _find(parent, x):
-    root = x
-    while parent[root] != root:
-        root = parent[root]
-    while parent[x] != root:
-        nxt = parent[x]
-        parent[x] = root
-        x = nxt
-    return root
+def _split_kernel(labels, pairs):
+    """Edge-connected components of each label, numbered by first appearance.
 
-
-@njit(cache=True)
-def _components_within(labels, pairs):
+    The numbering depends only on the partition, so union-find over the
+    pairs and a scan of the faces in order give `split_connected`'s result.
+    """
     m = labels.shape[0]
     parent = np.arange(m)
     for i in range(pairs.shape[0]):
@@ -104,14 +97,27 @@ def _components_within(labels, pairs):
         b = pairs[i, 1]
         if labels[a] != labels[b]:
             continue
-        ra = _find(parent, a)
-        rb = _find(parent, b)
-        if ra != rb:
-            if ra < rb:
-                parent[rb] = ra
-            else:
-                parent[ra] = rb
+        ra = a
+        while parent[ra] != ra:
+            parent[ra] = parent[parent[ra]]
+            ra = parent[ra]
+        rb = b
+        while parent[rb] != rb:
+            parent[rb] = parent[parent[rb]]
+            rb = parent[rb]
+        if ra < rb:
+            parent[rb] = ra
+        elif rb < ra:
+            parent[ra] = rb
     out = np.empty(m, dtype=np.int64)
+    new = -np.ones(m, dtype=np.int64)
+    k = 0
     for f in range(m):
-        out[f] = _find(parent, f)
+        r = f
+        while parent[r] != r:
+            r = parent[r]
+        if new[r] < 0:
+            new[r] = k
+            k += 1
+        out[f] = new[r]
     return out

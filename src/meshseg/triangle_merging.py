@@ -686,8 +686,14 @@ def _merge_cones(rf, w, cl, r2):
         rf[w, 3] = r2
         return
     r = 0.5 * (gap + r1 + r2)
-    t = r - r1  # rotate cw towards cl by t along their great circle
     s_g = math.sin(gap)
+    if r >= math.pi or s_g <= 1e-12:
+        # (Nearly) opposite axes, or a cap past the whole sphere: the great
+        # circle is undefined. A cone of radius pi covers everything (and
+        # never decides a merge on its own).
+        rf[w, 3] = math.pi
+        return
+    t = r - r1  # rotate cw towards cl by t along their great circle
     wa = math.sin(gap - t) / s_g
     wb = math.sin(t) / s_g
     n0 = wa * cw0 + wb * cl[0]
