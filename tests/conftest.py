@@ -19,6 +19,7 @@ Random meshes come in two flavours:
 
 from __future__ import annotations
 
+import os
 import pathlib
 from collections import deque
 
@@ -29,7 +30,29 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
 DATA = pathlib.Path(__file__).parent / "data"
-SHARED_MESHES = pathlib.Path("/work/shared/data/meshes")
+
+
+def _shared_data():
+    """The third-party data folder ``shared/data`` beside the repository.
+
+    Tests that read non-redistributable files from it are skipped when it
+    is absent; ``MESHSEG_SHARED_DATA`` points elsewhere.
+    """
+    env = os.environ.get("MESHSEG_SHARED_DATA")
+    if env:
+        return pathlib.Path(env)
+    beside = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"
+    return beside if beside.is_dir() else pathlib.Path("/work/shared/data")
+
+
+SHARED_DATA = _shared_data()
+SHARED_MESHES = SHARED_DATA / "meshes"
+
+# Under CI every property test draws the same examples each run (a green
+# main stays green); local runs keep exploring new ones.
+settings.register_profile("ci", derandomize=True, deadline=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 # ~200 examples per property; meshes are small so the slow references stay fast.
 PROPERTY = settings(

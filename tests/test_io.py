@@ -14,6 +14,8 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import SHARED_MESHES
+
 from meshseg.adjacency import build_topology
 from meshseg.io import (
     WELD_TOLERANCE,
@@ -26,7 +28,7 @@ from meshseg.io import (
 )
 
 DATA = pathlib.Path(__file__).parent / "data"
-SHARED = pathlib.Path("/work/shared/data/meshes")
+SHARED = SHARED_MESHES
 
 # A cube with a duplicated face and a degenerate (collinear) face appended:
 # both must survive reading, in place.

@@ -14,9 +14,11 @@ from hypothesis import strategies as st
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from conftest import SHARED_DATA
+
 from meshseg import metrics as M
 
-PSB = Path("/work/shared/data/groundtruth/psb")
+PSB = SHARED_DATA / "groundtruth" / "psb"
 
 
 # --------------------------------------------------------------------------
@@ -444,7 +446,7 @@ def test_errors():
 
 @pytest.mark.skipif(
     not (PSB / "21.off").is_file(),
-    reason="PSB data (no licence, not shipped) is read from /work/shared/data/groundtruth/psb",
+    reason="PSB data (no licence, not shipped) is read from shared/data/groundtruth/psb beside the repository",
 )
 def test_psb_human_segmentations_agree():
     mesh = trimesh.load(PSB / "21.off", process=False)
