@@ -4,7 +4,7 @@ Both are whole processes, as a user runs them: the interpreter starts,
 imports, reads the file (and meshseg segments and writes its default
 outputs). Each command runs once to warm the caches (numba's compiled
 kernels, the OS file cache), then ``--repeat`` times alternately; the
-medians and their ratio are printed (issue 4's target: ratio <= 2.0).
+medians and their ratio are printed (the target: ratio <= 2.0).
 
     python benchmarks/bench_cli.py [MESH] [--repeat 5]
 

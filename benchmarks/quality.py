@@ -464,7 +464,7 @@ def section_noisy(args, log):
         f"{len(seeds)} seed(s) (X = 0 is deterministic: 1 run). meshseg with LSC off and otherwise "
         "default parameters, against the carried-over `.sharp.seg`. Truth regions = distinct "
         "`.sharp.seg` labels that survived the remesh. Measures are means over seeds. "
-        "Target (issue 5) at X = 5 and 10: region count within 10 % and RI error <= 1 % "
+        "Target at X = 5 and 10: region count within 10 % and RI error <= 1 % "
         "(checked on the mean count and the worst seed's RI error).",
         "",
         table(head, rows),
@@ -625,8 +625,8 @@ def main(argv=None):
 
 
 def targets_block(args, noisy_summary):
-    """The issue's quality targets, checked against the tables' numbers."""
-    lines = ["## Issue 5 targets", ""]
+    """The quality targets, checked against the tables' numbers."""
+    lines = ["## Quality targets", ""]
     rows = []
     for name, off in cad_models(args.data):
         v, f, sharp, patch = load_cad(off)

@@ -1,6 +1,6 @@
 """Slow, obviously-correct reference implementations of the stages.
 
-Each follows the definition in ALGORITHM.md literally, with no speed-ups,
+Each follows the definition in docs/ALGORITHM.md literally, with no speed-ups,
 and shares only the pair dot product (`meshseg.geometry.pair_dots`, which
 defines the angle) with the library.
 """

@@ -68,7 +68,7 @@ def plane():
 
 
 # ---------------------------------------------------------------------------
-# The constructed cases
+# Constructed cases
 
 
 @pytest.mark.parametrize("bump", [[(10, 5, 0)], [(10, 5, 0), (10, 5, 1)], [(10, 4, 1)]],

@@ -42,7 +42,7 @@ maybe_region_angle = st.one_of(st.none(), st.floats(1.0, 60.0), st.sampled_from(
 
 
 def check_segmentation(seg, vertices, faces):
-    """The invariants of every `Segmentation` (see ALGORITHM.md "After the stages")."""
+    """The invariants of every `Segmentation` (see docs/ALGORITHM.md "After the stages")."""
     m = faces.shape[0]
     nb = neighbours(faces)
     labels = seg.labels

@@ -2,7 +2,7 @@
 
 Everything here works on vertex indices only (after welding). Two faces are
 adjacent when they share an edge; at a non-manifold edge (3+ faces) every
-pair of its faces is adjacent (ALGORITHM.md D1). Faces that touch only at a
+pair of its faces is adjacent (docs/ALGORITHM.md D1). Faces that touch only at a
 vertex are not adjacent. A face with a repeated vertex index has fewer than
 three edges: ``(a, a, b)`` has the single edge ``(a, b)``.
 

@@ -1,6 +1,6 @@
 """Stage 3, boundary trimming (paper 3.3), and the region boundary network.
 
-Terms (ALGORITHM.md, stage 3). A mesh edge is a **boundary edge** when its
+Terms (docs/ALGORITHM.md, stage 3). A mesh edge is a **boundary edge** when its
 faces carry more than one label or it has a single face (mesh border). A
 boundary vertex is a **junction** when three or more sides meet there
 (labels of its faces, plus the mesh border as side ``-1``), when it is not
@@ -60,7 +60,7 @@ and then, in this order:
    segment-vertex of the chain that continues the loop of either region
    there (both are tried; a region that passes the junction more than
    once gives none). On the mesh border every vertex counts as fixed,
-   as ALGORITHM.md says. The first ``Xn`` (``n >= 2``) with
+   as docs/ALGORITHM.md says. The first ``Xn`` (``n >= 2``) with
    ``cos(VP, VXn) <= cos(180 - trim_angle)`` whose removal succeeds wins.
    Removal computes, for each of the two regions, the shortest path from
    ``V`` to ``Xn`` over edges of that region's faces (Euclidean edge
