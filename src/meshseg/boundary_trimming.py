@@ -1133,17 +1133,9 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
 @njit(cache=True)
 def _turn(points, u, v, w):
     """``180 - ABV`` at `v` in degrees, from its loop neighbours `u` and `w`."""
-    ax = points[u, 0] - points[v, 0]
-    ay = points[u, 1] - points[v, 1]
-    az = points[u, 2] - points[v, 2]
-    bx = points[w, 0] - points[v, 0]
-    by = points[w, 1] - points[v, 1]
-    bz = points[w, 2] - points[v, 2]
-    na = math.sqrt(ax * ax + ay * ay + az * az)
-    nb = math.sqrt(bx * bx + by * by + bz * bz)
-    if na == 0.0 or nb == 0.0:
+    c = _cos(points, v, u, w)
+    if c == 2.0:  # a zero-length edge: no angle
         return 0.0
-    c = (ax * bx + ay * by + az * bz) / (na * nb)
     c = min(1.0, max(-1.0, c))
     return 180.0 - math.degrees(math.acos(c))
 
@@ -1655,6 +1647,7 @@ def _pred_vertex(q, coff, cverts, seg):
 
 @njit(cache=True)
 def _cos(vertices, v, p, x):
+    """Cosine of the angle at `v` between `p` and `x`; 2.0 if an edge has zero length."""
     ax = vertices[p, 0] - vertices[v, 0]
     ay = vertices[p, 1] - vertices[v, 1]
     az = vertices[p, 2] - vertices[v, 2]
