@@ -36,10 +36,33 @@ def relabel_first_appearance(labels):
     labels = np.asarray(labels)
     if labels.size == 0:
         return np.zeros(0, dtype=np.int64)
+    if labels.dtype.kind in "iu" and labels.ndim == 1:
+        lo = int(labels.min())
+        hi = int(labels.max())
+        # Ids in a range not much wider than the array (face indices, as
+        # stage 1 returns, or labels already 0..k-1): one pass with a table.
+        if lo >= 0 and hi < 4 * labels.size + 64:
+            return _relabel_dense(np.ascontiguousarray(labels, dtype=np.int64), hi + 1)
     uniq, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
     rank = np.empty(uniq.size, dtype=np.int64)
     rank[np.argsort(first, kind="stable")] = np.arange(uniq.size)
     return rank[inverse.reshape(-1)]
+
+
+@njit(cache=True)
+def _relabel_dense(labels, size):
+    table = np.full(size, -1, dtype=np.int64)
+    out = np.empty(labels.shape[0], dtype=np.int64)
+    k = 0
+    for i in range(labels.shape[0]):
+        x = labels[i]
+        r = table[x]
+        if r < 0:
+            r = k
+            table[x] = k
+            k += 1
+        out[i] = r
+    return out
 
 
 def split_connected(labels, face_pairs):

@@ -11,6 +11,7 @@ edge-connected.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -356,6 +357,14 @@ def region_statistics(normals, areas, degenerate, labels, *, unoriented=False):
     max_deviation : (k,) float64 degrees, NaN where a region has no normal
     """
     k = int(labels.max()) + 1
+    if not unoriented:
+        return _oriented_statistics(
+            np.ascontiguousarray(normals, dtype=np.float64),
+            np.ascontiguousarray(areas, dtype=np.float64),
+            np.ascontiguousarray(degenerate, dtype=np.bool_),
+            np.ascontiguousarray(labels, dtype=np.int64),
+            k,
+        )
     w = np.where(degenerate, 0.0, areas)
     r_area = np.bincount(labels, weights=areas, minlength=k)
     r_count = np.bincount(labels, minlength=k).astype(np.int64)
@@ -387,6 +396,49 @@ def region_statistics(normals, areas, degenerate, labels, *, unoriented=False):
     dev = np.full(k, -1.0)
     np.maximum.at(dev, labels, ang)
     dev[(dev < 0) | ~has] = np.nan
+    return r_area, r_count, r_normal, dev
+
+
+@njit(cache=True)
+def _oriented_statistics(normals, areas, degenerate, labels, k):
+    """`region_statistics` without `unoriented`, in two passes over the faces.
+
+    Sums run in face order, as ``np.bincount`` does.
+    """
+    m = labels.shape[0]
+    r_area = np.zeros(k)
+    r_count = np.zeros(k, dtype=np.int64)
+    sums = np.zeros((k, 3))
+    for i in range(m):
+        r = labels[i]
+        r_area[r] += areas[i]
+        r_count[r] += 1
+        if not degenerate[i]:
+            w = areas[i]
+            sums[r, 0] += w * normals[i, 0]
+            sums[r, 1] += w * normals[i, 1]
+            sums[r, 2] += w * normals[i, 2]
+    r_normal = np.zeros((k, 3))
+    has = np.zeros(k, dtype=np.bool_)
+    for r in range(k):
+        length = math.sqrt(sums[r, 0] * sums[r, 0] + sums[r, 1] * sums[r, 1] + sums[r, 2] * sums[r, 2])
+        if length > 1e-9 * max(r_area[r], 1e-300):
+            has[r] = True
+            r_normal[r, 0] = sums[r, 0] / length
+            r_normal[r, 1] = sums[r, 1] / length
+            r_normal[r, 2] = sums[r, 2] / length
+    dev = np.full(k, -1.0)
+    for i in range(m):
+        if degenerate[i]:
+            continue
+        r = labels[i]
+        c = normals[i, 0] * r_normal[r, 0] + normals[i, 1] * r_normal[r, 1] + normals[i, 2] * r_normal[r, 2]
+        a = math.degrees(math.acos(min(1.0, max(-1.0, c))))
+        if a > dev[r]:
+            dev[r] = a
+    for r in range(k):
+        if dev[r] < 0 or not has[r]:
+            dev[r] = np.nan
     return r_area, r_count, r_normal, dev
 
 
