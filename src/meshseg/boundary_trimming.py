@@ -418,10 +418,16 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     v, f = check_mesh(vertices, faces)
     angle = check_angle(trim_angle, "trim_angle")
     order = check_positive_int(trim_order, "trim_order")
+    lab = check_labels(labels, f.shape[0])
+    topo = _topology(f, v.shape[0], topology)
+    return _trim_validated(v, f, lab, angle, order, topo, face_geometry(v, f))
+
+
+def _trim_validated(v, f, labels, angle, order, topo, geometry):
+    """`trim_boundaries` on validated input, with the faces' `face_geometry`."""
     # Compact ids in the order of the input ids (not of the faces), so that
     # the order regions are visited in does not depend on the face order.
-    lab = _compact_ids(check_labels(labels, f.shape[0]))
-    topo = _topology(f, v.shape[0], topology)
+    lab = _compact_ids(labels)
     n = v.shape[0]
     vadj = _vertex_adjacency(topo.edges, n)
     work = _Work(n, f.shape[0], topo.edges.shape[0])
@@ -429,7 +435,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     edge_len = _edge_lengths(v, topo.edges)
     slot_len, slot_faces = _slot_data(vadj[0], vadj[2], edge_len, topo.edge_face_offsets,
                                       topo.edge_faces)
-    normals, areas, degenerate = face_geometry(v, f)
+    normals, areas, degenerate = geometry
     fp = topo.face_pairs
     # The dots as `pair_dots` evaluates them; numpy's arccos (not libm's).
     pair_angle = _pair_dots_masked(normals, fp, degenerate)
@@ -925,8 +931,10 @@ def _vertex_adjacency(edges, n):
     for v in range(n):
         off[v + 1] += off[v]
     fill = off[:-1].copy()
-    nbr = np.empty(2 * ne, dtype=np.int64)
-    eid = np.empty(2 * ne, dtype=np.int64)
+    # int32 ids (a mesh has fewer than 2**31 vertices and edges): these
+    # arrays are the largest stage 3 keeps.
+    nbr = np.empty(2 * ne, dtype=np.int32)
+    eid = np.empty(2 * ne, dtype=np.int32)
     for e in range(ne):
         a, b = edges[e, 0], edges[e, 1]
         nbr[fill[a]] = b
@@ -1419,7 +1427,7 @@ def _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces):
     """
     s = vadj_edge.shape[0]
     length = np.empty(s, dtype=np.float64)
-    faces = np.empty((s, 2), dtype=np.int64)
+    faces = np.empty((s, 2), dtype=np.int32)
     for j in range(s):
         e = vadj_edge[j]
         length[j] = edge_len[e]

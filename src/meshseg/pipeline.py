@@ -297,15 +297,16 @@ def _silent(stage, seconds):
 
 
 def _trim(ctx, labels, trim_angle, trim_order):
-    from .boundary_trimming import trim_boundaries
+    from .boundary_trimming import _trim_validated
 
-    out = trim_boundaries(
+    out = _trim_validated(
         ctx.vertices,
         ctx.faces,
-        labels,
-        trim_angle=trim_angle,
-        trim_order=trim_order,
-        topology=ctx.topology,
+        np.ascontiguousarray(labels, dtype=np.int64),
+        trim_angle,
+        trim_order,
+        ctx.topology,
+        (ctx.normals, ctx.areas, ctx.degenerate),
     )
     return relabel_first_appearance(out)
 
