@@ -20,6 +20,10 @@ Every table also scores two baselines on the same input: connected
 components of the dihedral-angle graph (adjacent faces joined when their
 normals differ by at most 20 degrees, the default ``tri_angle``) and
 trimesh ``facets`` (coplanar groups; faces in no facet are singletons).
+When ``benchmarks/peers/cgal_segment`` is built (``benchmarks/peers/build.sh``,
+needs Debian's ``libcgal-dev``), the tables also score CGAL's region growing
+of planes and CGAL's variational shape approximation (VSA), and section 5
+sums the methods up; otherwise those rows are skipped with a note.
 
 The data are read in place from ``--data`` (never copied: several sets are
 non-commercial or unlicensed, see the data README). pymeshlab is a
@@ -33,10 +37,12 @@ from __future__ import annotations
 import argparse
 import datetime
 import glob
+import json
 import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from importlib.metadata import PackageNotFoundError, version
 
@@ -47,6 +53,11 @@ CAD_SETS = ("mfcad", "abc", "brepnet_f360", "trimesh_step")
 MEASURES = ("cut_discrepancy", "hamming", "hamming_rm", "hamming_rf", "rand_index_error", "gce", "lce")
 PAPER_ICOSAHEDRON = {10.0: (1256, 54, 22)}
 BASELINE_ANGLE = 20.0
+PEER = os.path.join(REPO, "benchmarks", "peers", "cgal_segment")
+RG_MAX_DISTANCE_REL = 0.01  # of the bounding-box diagonal
+VSA_ERROR_DROP = 0.1  # CGAL's own default stop criterion
+VSA_ITERATIONS = 20  # CGAL's default for approximate_triangle_mesh
+VSA_RELAXATIONS = 5  # idem, per seeding round
 
 
 # --------------------------------------------------------------------------
@@ -264,9 +275,73 @@ def trimesh_facets(v, f):
     return lab, time.perf_counter() - t
 
 
+def cgal_built():
+    return os.access(PEER, os.X_OK)
+
+
+def write_off(path, v, f):
+    """ASCII OFF with coordinates printed exactly (17 significant digits)."""
+    with open(path, "w") as fh:
+        fh.write(f"OFF\n{len(v)} {len(f)} 0\n")
+        np.savetxt(fh, np.asarray(v, np.float64), fmt="%.17g")
+        np.savetxt(fh, np.column_stack([np.full(len(f), 3), np.asarray(f, np.int64)]), fmt="%d")
+
+
+def run_cgal(off, method, *options):
+    """One run of ``cgal_segment`` on an OFF file: (labels, the program's JSON report).
+
+    The report's ``segment_seconds`` is the CGAL call alone, timed by the
+    program (no file I/O, no halfedge-mesh building: ``build_seconds``).
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        seg = os.path.join(tmp, "labels.seg")
+        run = subprocess.run([PEER, method, off, seg, *map(str, options)], capture_output=True, text=True)
+        if run.returncode != 0:
+            raise RuntimeError(f"{PEER} {method} failed ({run.returncode}): {run.stderr.strip()}")
+        labels = np.loadtxt(seg, dtype=np.int64, ndmin=1)
+    return labels, json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def cgal_segment(v, f, method, *options):
+    """``run_cgal`` on arrays: (labels, segmentation seconds as timed by the program)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        off = os.path.join(tmp, "mesh.off")
+        write_off(off, v, f)
+        labels, info = run_cgal(off, method, *options)
+    if len(labels) != len(f):
+        raise RuntimeError(f"cgal_segment wrote {len(labels)} labels for {len(f)} faces")
+    return labels, info["segment_seconds"]
+
+
+RG_OPTIONS = ("--max-angle", BASELINE_ANGLE, "--max-distance-rel", RG_MAX_DISTANCE_REL, "--min-region-size", 1)
+VSA_OPTIONS = ("--iterations", VSA_ITERATIONS, "--relaxations", VSA_RELAXATIONS)
+RG_LABEL = "CGAL region growing"
+VSA_LABEL = f"CGAL VSA, error drop {VSA_ERROR_DROP:g}"
+ORACLE_LABEL = "CGAL VSA, proxies = truth count (oracle)"
+
+
+def cgal_region_growing(v, f):
+    return cgal_segment(v, f, "rg", *RG_OPTIONS)
+
+
+def cgal_vsa(v, f, proxies=None):
+    """VSA stopped by the error drop, or with `proxies` proxies when given."""
+    stop = ("--proxies", proxies) if proxies else ("--error-drop", VSA_ERROR_DROP)
+    return cgal_segment(v, f, "vsa", *stop, *VSA_OPTIONS)
+
+
 def baselines(v, f):
     yield f"dihedral CC <= {BASELINE_ANGLE:g} deg", *dihedral_components(v, f)
     yield "trimesh facets", *trimesh_facets(v, f)
+    if cgal_built():
+        yield RG_LABEL, *cgal_region_growing(v, f)
+        yield VSA_LABEL, *cgal_vsa(v, f)
+
+
+def oracle(v, f, n_truth):
+    """VSA told the number of true regions: rows only when the peer is built."""
+    if cgal_built():
+        yield ORACLE_LABEL, *cgal_vsa(v, f, proxies=int(n_truth))
 
 
 def score(v, f, labels, refs):
@@ -362,6 +437,9 @@ def header_block(args):
         f"- Baselines: *dihedral CC* = connected components of trimesh `face_adjacency` pairs "
         f"with `face_adjacency_angles` <= {BASELINE_ANGLE:g} deg (scipy); *trimesh facets* = "
         "`Trimesh.facets` (coplanar groups, trimesh's default tolerance), other faces singletons.",
+        f"- CGAL peers ({'CGAL ' + cgal_version() + ', ' if cgal_built() else ''}section 5): "
+        + ("region growing of planes and variational shape approximation, seconds timed by the "
+           "C++ program itself." if cgal_built() else "not built, skipped."),
         "",
     ]
     return "\n".join(lines)
@@ -372,7 +450,7 @@ def header_block(args):
 # --------------------------------------------------------------------------
 
 
-def section_cad(args, log):
+def section_cad(args, log, tally):
     rows = []
     for name, off in cad_models(args.data):
         v, f, sharp, patch = load_cad(off)
@@ -389,12 +467,22 @@ def section_cad(args, log):
             s, sec = run_meshseg(v, f, **kw)
             ref = sharp if gt == "sharp" else patch
             e = score(v, f, s.labels, [ref])
+            if label in ("meshseg LSC off", "meshseg LSC on"):
+                tally.add(f"clean CAD vs .{gt}.seg", label, e, ns if gt == "sharp" else np_)
             stages = " / ".join(str(c) for c in s.stage_region_counts.values())
             rows.append([name, len(f), label, f".{gt}.seg", ns if gt == "sharp" else np_, s.n_regions,
                          stages, *metric_cells(e), f"{sec:.3f}"])
+        truths = (("sharp", sharp, ns), ("patch", patch, np_))
         for label, lab, sec in baselines(v, f):
-            for gt, ref, n in (("sharp", sharp, ns), ("patch", patch, np_)):
+            for gt, ref, n in truths:
                 e = score(v, f, lab, [ref])
+                tally.add(f"clean CAD vs .{gt}.seg", label, e, n)
+                rows.append([name, len(f), label, f".{gt}.seg", n, int(e["n_regions"]), "",
+                             *metric_cells(e), f"{sec:.3f}"])
+        for gt, ref, n in truths:
+            for label, lab, sec in oracle(v, f, n):
+                e = score(v, f, lab, [ref])
+                tally.add(f"clean CAD vs .{gt}.seg", label, e, n)
                 rows.append([name, len(f), label, f".{gt}.seg", n, int(e["n_regions"]), "",
                              *metric_cells(e), f"{sec:.3f}"])
         log(f"cad {name}")
@@ -409,13 +497,14 @@ def section_cad(args, log):
         "trim_angle=15, trim_order=3`) unless stated; `region_angle=None` skips stage 2, `trim_angle=None` "
         "skips stage 3 (boundary trimming). "
         "Regions per stage: after triangle merging / region merging / boundary trimming.",
+        peers_note(),
         "",
         table(head, rows),
     ]
     return "\n".join(text)
 
 
-def section_noisy(args, log):
+def section_noisy(args, log, tally):
     xs = (0.0, 2.0, 5.0, 10.0)
     seeds = range(1 if args.quick else 3)
     target = 3.0 if args.quick else 1.5
@@ -434,8 +523,10 @@ def section_noisy(args, log):
                 vn = add_noise(v, f, x, seed)
                 s, sec = run_meshseg(vn, f, lsc=False)
                 results = [("meshseg LSC off", s.labels, sec)] + list(baselines(vn, f))
+                results += list(oracle(vn, f, n_truth))
                 for label, lab, sec in results:
                     e = score(vn, f, lab, [sharp])
+                    tally.add(f"noisy CAD X = {x:g} vs .sharp.seg", label, e, n_truth)
                     e["seconds"] = sec
                     runs.setdefault(label, []).append(e)
             for label, es in runs.items():
@@ -466,13 +557,14 @@ def section_noisy(args, log):
         "`.sharp.seg` labels that survived the remesh. Measures are means over seeds. "
         "Target at X = 5 and 10: region count within 10 % and RI error <= 1 % "
         "(checked on the mean count and the worst seed's RI error).",
+        peers_note(),
         "",
         table(head, rows),
     ]
     return "\n".join(text), summary
 
 
-def section_icosahedron(args, log):
+def section_icosahedron(args, log, tally):
     import meshseg
 
     xs = (0.0, 5.0, 10.0, 12.3, 20.0)
@@ -488,9 +580,12 @@ def section_icosahedron(args, log):
             counts = [s.stage_region_counts[k] for k in meshseg.STAGES]
             ris = [score(v, f, s.stage_labels[k], [truth])["rand_index_error"] for k in meshseg.STAGES]
             e = score(v, f, s.labels, [truth])
+            tally.add(f"icosahedron X = {x:g}", "meshseg (default)", e, 20)
             per["meshseg"].append((counts, ris, e, sec))
-            for label, lab, bsec in baselines(v, f):
-                base.setdefault(label, []).append((score(v, f, lab, [truth]), bsec))
+            for label, lab, bsec in [*baselines(v, f), *oracle(v, f, 20)]:
+                be = score(v, f, lab, [truth])
+                tally.add(f"icosahedron X = {x:g}", label, be, 20)
+                base.setdefault(label, []).append((be, bsec))
         c = np.array([r[0] for r in per["meshseg"]], float)
         ri = np.array([r[1] for r in per["meshseg"]])
         paper = PAPER_ICOSAHEDRON.get(x)
@@ -520,13 +615,14 @@ def section_icosahedron(args, log):
         "(LSC on). The measures score the final labels against the 20 true faces. The paper "
         "(Kim, Yun & Lee 2002) gives stage counts for X = 10 only: 1,256 after triangle merging, "
         "54 after region merging, 22 after boundary trimming.",
+        peers_note(),
         "",
         table(head, rows),
     ]
     return "\n".join(text)
 
 
-def section_psb(args, log):
+def section_psb(args, log, tally):
     import meshseg
 
     rows = []
@@ -545,8 +641,10 @@ def section_psb(args, log):
             s, sec = run_meshseg(v, f, **kw)
             results.append((label, s.labels, sec))
         results += list(baselines(v, f))
+        results += list(oracle(v, f, round(n_h)))
         for label, lab, sec in results:
             e = score(v, f, lab, refs)
+            tally.add("PSB vs all human segmentations", label, e, n_h)
             rows.append([name, len(f), len(refs), f"{n_h:.1f}", label, int(e["n_regions"]),
                          *metric_cells(e), f"{sec:.3f}"])
         # Human-vs-human reference: each human segmentation scored against the others.
@@ -565,23 +663,93 @@ def section_psb(args, log):
         "does not look for: meshseg over-segments smooth organic surfaces into many normal-cone "
         "regions, so its scores here are poor by design and are reported as they are. The "
         "*human vs other humans* row is the agreement of the human segmentations among themselves.",
+        peers_note().replace("truth count", "mean human region count, rounded,"),
         "",
         table(head, rows),
     ]
     return "\n".join(text)
 
 
-def section_peers():
-    build = os.path.join(REPO, "benchmarks", "peers", "cgal_segment")
-    note = (
-        "## 5. CGAL peers\n\n"
-        "Not run. Debian's `libcgal-dev` (5.5.1) is installable on this machine but was not "
-        "installed, and the C++ peer program (CGAL variational shape approximation and region "
-        "growing, `benchmarks/peers/`) has not been written yet. "
-    )
-    if os.path.exists(build):
-        note += "(A built `benchmarks/peers/cgal_segment` exists but this script does not call it yet.)"
-    return note + "\n"
+class Tally:
+    """Scores per (group, method) across the tables, for the summary of section 5."""
+
+    def __init__(self):
+        self.cases = {}
+
+    def add(self, group, method, e, n_truth):
+        self.cases.setdefault(group, {}).setdefault(method, []).append((e, float(n_truth)))
+
+
+def cgal_version():
+    try:
+        with open("/usr/include/CGAL/version.h") as fh:
+            for line in fh:
+                if line.startswith("#define CGAL_VERSION "):
+                    return line.split()[2]
+    except OSError:
+        pass
+    return "?"
+
+
+def peers_note():
+    if cgal_built():
+        return (f" CGAL rows (section 5): *{RG_LABEL}* and *{VSA_LABEL}* take no ground truth; "
+                f"*{ORACLE_LABEL}* is told the true number of regions, which no other method is.")
+    return " CGAL rows skipped: `benchmarks/peers/cgal_segment` is not built (see section 5)."
+
+
+def section_peers(tally):
+    head = "## 5. CGAL peers\n\n"
+    if not cgal_built():
+        return head + (
+            "Skipped: `benchmarks/peers/cgal_segment` is not built. To build it (CGAL is header-only; "
+            "Debian 12 has 5.5.1): `apt-get install -y libcgal-dev libeigen3-dev && "
+            "benchmarks/peers/build.sh`, then rerun this script.\n")
+    text = [
+        head.rstrip("\n"),
+        "",
+        f"`benchmarks/peers/cgal_segment` (CGAL {cgal_version()}, see `benchmarks/peers/README.md`) "
+        "on the same vertices and triangles, written to an OFF file with exact coordinates; the "
+        "program orients the triangle soup (`orient_polygon_soup`) into a `Surface_mesh`. Its "
+        "seconds are the CGAL segmentation call alone, timed by the program itself (no file I/O, "
+        "no halfedge-mesh building).",
+        "",
+        f"- *{RG_LABEL}*: `Shape_detection::Region_growing` over `Polygon_mesh::One_ring_neighbor_query` "
+        f"with `Least_squares_plane_fit_region`, seeds in `Least_squares_plane_fit_sorting` order; "
+        f"max_angle = {BASELINE_ANGLE:g} deg (meshseg's `tri_angle` and the dihedral baseline's angle), "
+        f"max_distance = {100 * RG_MAX_DISTANCE_REL:g} % of the bounding-box diagonal, "
+        "min_region_size = 1 (no face is left unassigned, so no singleton labels are added).",
+        f"- *{VSA_LABEL}*: `Surface_mesh_approximation::approximate_triangle_mesh` (L2,1 metric), "
+        f"hierarchical seeding (proxies doubled per round, {VSA_RELAXATIONS} relaxations each) until "
+        f"the fitting error is at most {VSA_ERROR_DROP:g} of that of one proxy per connected component "
+        f"(CGAL's default criterion), then {VSA_ITERATIONS} iterations; CGAL also caps the count at a third of the "
+        "faces (24 on the 72-face MFCAD part). Hierarchical seeding is deterministic (only CGAL's "
+        "random seeding uses `std::rand`): repeated runs give the same labels.",
+        f"- *{ORACLE_LABEL}*: the same VSA with `max_number_of_proxies` = the number of ground-truth "
+        "regions (PSB: the mean human count, rounded). An **oracle**: it is told the size of the "
+        "answer, which no other method is. Hitting the count does not make it accurate: VSA's "
+        "area-weighted L2,1 error lets small faces join large neighbours and its Lloyd iterations "
+        "can settle with one proxy over two true faces and two proxies in another.",
+        "",
+        "Summary of the tables above: per group of cases, the mean over cases (models x noise seeds) "
+        "of the relative region-count error |n - n_truth| / n_truth, the Hamming distance and the "
+        "Rand index error, and the worst case's Rand index error. meshseg appears with its default "
+        "parameters only (LSC off against `.sharp.seg`, LSC on against `.patch.seg`, both on PSB).",
+        "",
+    ]
+    rows = []
+    for group, methods in tally.cases.items():
+        for method, cases in methods.items():
+            n = np.array([e["n_regions"] for e, _ in cases], float)
+            t = np.array([nt for _, nt in cases])
+            hd = np.array([e["hamming"] for e, _ in cases])
+            ri = np.array([e["rand_index_error"] for e, _ in cases])
+            rows.append([group, method, len(cases), f"{n.mean():.1f}", f"{t.mean():.1f}",
+                         f"{100 * np.mean(np.abs(n - t) / t):.1f}%", fmt(float(np.nanmean(hd))),
+                         pct(float(np.nanmean(ri))), pct(float(np.nanmax(ri)))])
+    text.append(table(["group", "method", "cases", "regions mean", "truth regions mean", "count error mean",
+                       "HD mean", "RI error mean", "RI error max"], rows))
+    return "\n".join(text)
 
 
 def main(argv=None):
@@ -610,14 +778,17 @@ def main(argv=None):
         meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), lsc=lsc)
     log("warm-up done")
 
+    if not cgal_built():
+        log(f"{PEER} not built: CGAL rows skipped (benchmarks/peers/build.sh builds it)")
+    tally = Tally()
     parts = [header_block(args)]
-    parts.append(section_cad(args, log))
-    noisy, summary = section_noisy(args, log)
-    parts.append(section_icosahedron(args, log))
-    parts.append(section_psb(args, log))
+    parts.append(section_cad(args, log, tally))
+    noisy, summary = section_noisy(args, log, tally)
+    parts.append(section_icosahedron(args, log, tally))
+    parts.append(section_psb(args, log, tally))
     parts.insert(1, targets_block(args, summary))
     parts.insert(3, noisy)
-    parts.append(section_peers())
+    parts.append(section_peers(tally))
     with open(args.out, "w") as fh:
         fh.write("\n".join(parts))
     log(f"wrote {args.out}")
