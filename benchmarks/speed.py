@@ -8,6 +8,11 @@ For each mesh, in a fresh process: seconds (best of ``--repeat``) of
   ``Trimesh`` (the reference every ratio is taken against);
 * the baselines of ``quality.py``: connected components of the
   dihedral-angle graph (trimesh adjacency + scipy) and trimesh ``facets``;
+* when ``benchmarks/peers/cgal_segment`` is built (``benchmarks/peers/build.sh``),
+  CGAL's region growing of planes and CGAL's variational shape approximation
+  with the parameters of ``quality.py``: the seconds of the CGAL call as timed
+  by the C++ program itself (no file I/O), and apart from them the seconds it
+  takes to build CGAL's halfedge mesh from the triangles;
 
 plus the peak memory one ``segment`` call adds (see ``bench_engine.py``).
 Meshes: the noisy icospheres and box of ``bench_engine.py`` and
@@ -24,6 +29,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -74,7 +80,9 @@ def run_one(name, repeat, data):
     ref_s, _ = best(adjacency, repeat)
     dih_s, dih = best(lambda: quality.dihedral_components(v, f)[0], repeat)
     fac_s, fac = best(lambda: quality.trimesh_facets(v, f)[0], repeat)
+    cgal = cgal_runs(v, f, repeat) if quality.cgal_built() else {}
     return {
+        **cgal,
         "mesh": name,
         "faces": int(f.shape[0]),
         "full_s": full_s,
@@ -87,6 +95,27 @@ def run_one(name, repeat, data):
         "facets_regions": int(fac.max()) + 1,
         "peak_bytes_per_face": peak / f.shape[0],
     }
+
+
+def cgal_runs(v, f, repeat):
+    """Best of `repeat` runs of each CGAL peer, seconds as reported by the program."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        off = os.path.join(tmp, "mesh.off")
+        quality.write_off(off, v, f)
+        for key, method, options in (
+            ("cgal_rg", "rg", quality.RG_OPTIONS),
+            ("cgal_vsa", "vsa", ("--error-drop", quality.VSA_ERROR_DROP, *quality.VSA_OPTIONS)),
+        ):
+            infos = [quality.run_cgal(off, method, *options)[1] for _ in range(repeat)]
+            out[f"{key}_s"] = min(i["segment_seconds"] for i in infos)
+            out[f"{key}_regions"] = infos[0]["labels"]
+            out.setdefault("cgal_build_s", min(i["build_seconds"] for i in infos))
+    return out
+
+
+def ratio_cell(r, key, ref):
+    return f"{r[key]:.3f} ({r[key] / ref:.2f})" if key in r else "not built"
 
 
 def main(argv=None):
@@ -112,18 +141,34 @@ def main(argv=None):
           "face_adjacency + face_adjacency_angles in the same process")
     print()
     print("| mesh | faces | meshseg all stages s (ratio) | meshseg stages 1+2 s (ratio) | trimesh adj+angles s "
-          "| dihedral CC s (ratio) | trimesh facets s (ratio) | regions: meshseg / dihedral CC / facets "
-          "| peak B/face |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| dihedral CC s (ratio) | trimesh facets s (ratio) | CGAL region growing s (ratio) "
+          "| CGAL VSA s (ratio) | CGAL mesh build s "
+          "| regions: meshseg / dihedral CC / facets / CGAL RG / CGAL VSA | peak B/face |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ref = r["trimesh_s"]
         final = list(r["regions"].values())[-1]
+        cgal_regions = f" / {r['cgal_rg_regions']} / {r['cgal_vsa_regions']}" if "cgal_rg_s" in r else " / - / -"
+        build = f"{r['cgal_build_s']:.3f}" if "cgal_build_s" in r else "not built"
         print(
             f"| {r['mesh']} | {r['faces']:,} | {r['full_s']:.3f} ({r['full_s'] / ref:.2f}) | "
             f"{r['stages12_s']:.3f} ({r['stages12_s'] / ref:.2f}) | {ref:.3f} | "
             f"{r['dihedral_s']:.3f} ({r['dihedral_s'] / ref:.2f}) | {r['facets_s']:.3f} ({r['facets_s'] / ref:.2f}) | "
-            f"{final} / {r['dihedral_regions']} / {r['facets_regions']} | {r['peak_bytes_per_face']:.0f} |"
+            f"{ratio_cell(r, 'cgal_rg_s', ref)} | {ratio_cell(r, 'cgal_vsa_s', ref)} | {build} | "
+            f"{final} / {r['dihedral_regions']} / {r['facets_regions']}{cgal_regions} | "
+            f"{r['peak_bytes_per_face']:.0f} |"
         )
+    print()
+    if quality.cgal_built():
+        print(f"CGAL {quality.cgal_version()}: region growing with max_angle {quality.BASELINE_ANGLE:g} deg, "
+              f"max_distance {100 * quality.RG_MAX_DISTANCE_REL:g} % of the bounding-box diagonal, "
+              f"min_region_size 1; VSA (L2,1, hierarchical seeding) stopped at error drop "
+              f"{quality.VSA_ERROR_DROP:g}, then {quality.VSA_ITERATIONS} iterations. CGAL seconds are the "
+              "segmentation call as timed by benchmarks/peers/cgal_segment (no file I/O); building its "
+              "halfedge mesh from the triangle soup (orientation included) is the separate build column.")
+    else:
+        print(f"CGAL peers not measured: {quality.PEER} is not built "
+              "(apt-get install -y libcgal-dev libeigen3-dev && benchmarks/peers/build.sh).")
     return 0
 
 
