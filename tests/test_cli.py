@@ -315,6 +315,43 @@ def test_evaluate_prints_the_psb_measures(capsys, tmp_path):
 # the installed command
 
 
+_BLAS_PROBE = """
+import sys
+from meshseg.cli import main
+sys.argv = ["meshseg", *sys.argv[1:]] if {as_command} else sys.argv
+code = main() if {as_command} else main(sys.argv[1:])
+import numba.np.arraymath as am
+print(code, "scipy.linalg" in sys.modules, am._HAVE_BLAS)
+"""
+
+
+@pytest.mark.parametrize("as_command", [True, False])
+def test_the_command_starts_numba_without_the_blas_probe(tmp_path, as_command):
+    # As the command (no argv), numba's BLAS probe must not import
+    # scipy.linalg; called from a program, numba must start as usual.
+    try:
+        import scipy.linalg  # noqa: F401
+
+        have_scipy = True
+    except ImportError:
+        have_scipy = False
+    done = subprocess.run(
+        [sys.executable, "-c", _BLAS_PROBE.format(as_command=as_command), "segment",
+         str(DATA / "nut.ply"), "-o", str(tmp_path), "--format", "seg", "--quiet"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    code, linalg, blas = done.stdout.split()[-3:]
+    assert code == "0"
+    if as_command:
+        assert (linalg, blas) == ("False", "False")
+    else:
+        assert (linalg, blas) == (str(have_scipy), str(have_scipy))
+    mesh = meshseg.read_mesh(DATA / "nut.ply")
+    seg = meshseg.segment(mesh.vertices, mesh.faces)
+    assert [int(x) for x in (tmp_path / "nut.seg").read_text().split()] == seg.labels.tolist()
+
+
 def test_console_script_in_a_subprocess(tmp_path):
     env = dict(os.environ, PYTHONWARNINGS="error")
     done = subprocess.run(

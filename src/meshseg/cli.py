@@ -229,8 +229,43 @@ def _add_segment_args(p):
 # entry point
 
 
+class _HideScipyLinalg:
+    """Import hook that reports ``scipy.linalg`` (and its submodules) missing."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+
+
+def _start_numba_without_blas():
+    """Load numba's array-math registry without probing SciPy's BLAS.
+
+    The first compiled call of a process loads ``numba.np.arraymath``, which
+    imports ``scipy.linalg`` (when SciPy is installed) only to learn whether
+    ``np.dot`` can be compiled: 0.2-0.4 s, a large part of a command's run on
+    a mid-sized mesh. meshseg's compiled code uses no BLAS, so the command
+    process loads that module with ``scipy.linalg`` hidden: numba then holds
+    that no BLAS is available, in this process only. Done only when `main`
+    runs as the command (no `argv`), never when called from a program, whose
+    own numba code may need BLAS.
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    hook = _HideScipyLinalg()
+    sys.meta_path.insert(0, hook)
+    try:
+        import numba.np.arraymath  # noqa: F401
+    except Exception:  # a numba that imports differently: start as usual
+        pass
+    finally:
+        sys.meta_path.remove(hook)
+
+
 def main(argv=None):
     """Run ``meshseg`` with `argv` (default ``sys.argv[1:]``); return the exit status."""
+    if argv is None:
+        _start_numba_without_blas()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
