@@ -1179,6 +1179,6 @@ def write_labels(path, labels):
         raise TypeError(f"`labels` must be integers, got dtype {lab.dtype}")
     if lab.ndim != 1:
         raise ValueError(f"`labels` must be (m,), got shape {lab.shape}")
-    text = "".join(f"{int(x)}\n" for x in lab.tolist())
+    text = "\n".join(map(str, lab.tolist())) + "\n" if lab.size else ""
     with atomic_write(path, text=True) as fh:
         fh.write(text)
