@@ -1,8 +1,9 @@
 """Stage 1's speed-ups against the definition, with every code path forced.
 
 `meshseg.triangle_merging` checks small regions member by member and builds
-hulls lazily (`MEMBERS_MAX`), prefetches ahead (`PREFETCH`) and keeps hulls
-in a growing pool (`POOL_MIN`). None of these may change a result: each test
+hulls lazily (`MEMBERS_MAX`), prefetches ahead (`PREFETCH`), keeps hulls
+in a growing pool (`POOL_MIN`) and remembers rejections
+(`REMEMBER_REJECTIONS`). None of these may change a result: each test
 runs with the knobs at their extremes and compares with `naive`.
 """
 
@@ -27,24 +28,26 @@ from meshseg.triangle_merging import merge_triangles, triangle_merging_kernel
 
 # (MEMBERS_MAX, PREFETCH, POOL_MIN): hulls for every region / never a hull
 # for small meshes; no prefetch / far prefetch; a pool that must grow.
+# Remembered rejections on and off.
 KNOBS = [
-    (0, 0, 1),
-    (0, 8, 4),
-    (3, 1, 2),
-    (64, 2, 1),
-    (10**9, 8, 1024),
-    (tm.MEMBERS_MAX, tm.PREFETCH, 1),
+    (0, 0, 1, True),
+    (0, 8, 4, False),
+    (3, 1, 2, True),
+    (64, 2, 1, False),
+    (10**9, 8, 1024, True),
+    (tm.MEMBERS_MAX, tm.PREFETCH, 1, True),
+    (tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, False),
 ]
 
 
 @contextmanager
-def knobs(members_max, prefetch, pool_min):
-    saved = (tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN)
-    tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN = members_max, prefetch, pool_min
+def knobs(members_max, prefetch, pool_min, memo):
+    saved = (tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS)
+    tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS = members_max, prefetch, pool_min, memo
     try:
         yield
     finally:
-        tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN = saved
+        tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS = saved
 
 
 def noisy_sphere(subdivisions, x, seed):

@@ -48,6 +48,14 @@ for ``tri_angle < 90`` (oriented) and ``tri_angle < 45`` (unoriented, where
 the orientation of a merged region is then forced by any one pair); larger
 thresholds fall back to the all-pairs check.
 
+A rejection is remembered: regions only grow and a root keeps its id, so
+once the regions rooted at ``a`` and ``b`` fail the constraint, any later
+regions rooted at ``a`` and ``b`` fail it too (each holds the earlier one).
+Each record keeps the last three roots it was rejected with (with the
+relative orientation the pair forced, for `unoriented`), and a pair
+between such roots is rejected without looking at hulls; on noisy planes
+this answers about half of the rejections.
+
 The merge loop is bound by memory latency, not arithmetic: pairs come in
 angle order, i.e. from all over the mesh. So parent and parity share one
 word (``link = 2 * parent + parity``), a region's cone, size, hull slot and
@@ -79,6 +87,8 @@ MEMBERS_MAX = 8
 PREFETCH = 8
 # Initial hull pool rows (it grows when full).
 POOL_MIN = 1024
+# Remember each region's last rejections (see the module docstring).
+REMEMBER_REJECTIONS = True
 
 
 def merge_triangles(vertices, faces, *, tri_angle=20.0, lsc=True, unoriented=False):
@@ -718,7 +728,8 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=N
     nxt = np.full(m, -1, dtype=np.int32)
     # One 64-byte record per region, aligned to a cache line: cone axis and
     # radius (float64), then size, hull start, hull length (0: no hull),
-    # hull capacity and member-list tail (int32).
+    # hull capacity, member-list tail and three remembered rejections
+    # (``2 * root + relative flip``, -1: none) (int32).
     raw = np.empty(8 * m + 8)
     off = (-raw.ctypes.data % 64) // 8
     rec = raw[off : off + 8 * m].reshape(m, 8)
@@ -729,16 +740,20 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=N
     ri[:, 0] = 1
     ri[:, 1:4] = 0
     ri[:, 4] = np.arange(m, dtype=np.int32)
+    ri[:, 5:8] = -1
+    memo = REMEMBER_REJECTIONS and m < 2**30  # 2 * root + flip must fit an int32
     pool = np.empty((max(POOL_MIN, m // 2) if use_hull else 1, 5))
     roots, flip = _lsc_kernel(
-        normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, link, nxt, rf, ri, pool
+        normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, memo, link, nxt, rf,
+        ri, pool
     )
     return roots, flip
 
 
 @njit(cache=True)
 def _lsc_kernel(
-    normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, link, nxt, rf, ri, pool
+    normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, memo, link, nxt, rf, ri,
+    pool
 ):
     m = normals.shape[0]
     top = 0
@@ -800,6 +815,12 @@ def _lsc_kernel(
         if na == 1 and nb == 1:
             accept = True  # the pair itself is within tri_angle
         else:
+            if memo:
+                key_a = (rb << 1) | flip_b  # what ra remembers of rb
+                key_b = (ra << 1) | flip_b
+                if (ri[ra, 5] == key_a or ri[ra, 6] == key_a or ri[ra, 7] == key_a
+                        or ri[rb, 5] == key_b or ri[rb, 6] == key_b or ri[rb, 7] == key_b):
+                    continue
             for j in range(3):
                 ca[j] = rf[ra, j]
                 cb[j] = sb * rf[rb, j]
@@ -881,6 +902,13 @@ def _lsc_kernel(
                 else:
                     accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, False) >= cos_t
         if not accept:
+            if memo:
+                ri[ra, 7] = ri[ra, 6]
+                ri[ra, 6] = ri[ra, 5]
+                ri[ra, 5] = (rb << 1) | flip_b
+                ri[rb, 7] = ri[rb, 6]
+                ri[rb, 6] = ri[rb, 5]
+                ri[rb, 5] = (ra << 1) | flip_b
             continue
         # ---- merge: the smaller region (l) joins the larger (w) ----
         # B's frame is A's times sb, and so is A's in B's.
