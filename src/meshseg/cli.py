@@ -18,7 +18,7 @@ import threading
 import time
 import traceback
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "run", "build_parser"]
 
 FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
 DEFAULT_FORMATS = ("seg", "ply", "json")
@@ -227,6 +227,24 @@ def _add_segment_args(p):
 
 # ----------------------------------------------------------------------------
 # entry point
+
+
+def run():
+    """The ``meshseg`` command: `main` on ``sys.argv``, then exit the process.
+
+    Everything the command writes is complete when `main` returns (output
+    files are fsynced and renamed, the streams are flushed here), so the
+    process ends with ``os._exit`` instead of tearing the interpreter down:
+    freeing every module and numba's compiled code takes about 0.25 s, as
+    long as segmenting a 200k-triangle mesh.
+    """
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed or broken pipe: exit as Python would
+        sys.exit(code)
+    os._exit(code)
 
 
 class _HideScipyLinalg:
