@@ -76,7 +76,7 @@ def region_merging(labels, faces, normals, areas, flip, unoriented, region_angle
 
     Uses the conventions of `meshseg.region_merging` (sums in face order,
     merged sum ``S[a] + s * S[b]`` kept under the smaller id ``a``, ties by
-    ``(min id, max id)``, no normal when ``|S| <= 1e-9 * area``).
+    ``(min id, max id)``, no normal when ``|S| <= cos(30 deg) * area``).
     Returns the merge list ``[(a, b, dot), ...]`` run to the end, or up to
     `region_angle` when given.
     """
@@ -98,7 +98,7 @@ def region_merging(labels, faces, normals, areas, flip, unoriented, region_angle
 
     def normal(r):
         ln = math.sqrt(S[r, 0] * S[r, 0] + S[r, 1] * S[r, 1] + S[r, 2] * S[r, 2])
-        if ln > 1e-9 * A[r] and ln > 0.0:
+        if ln > math.cos(math.radians(30.0)) * A[r] and ln > 0.0:
             return S[r] / ln
         return None
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from conftest import (
     PROPERTY,
     is_first_appearance,
@@ -23,6 +24,7 @@ from meshseg import segment
 from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
 from meshseg.labels import relabel_first_appearance
+from meshseg import region_merging
 from meshseg.region_merging import region_merging_kernel
 from meshseg.triangle_merging import triangle_merging_kernel
 
@@ -122,6 +124,51 @@ def test_closed_region_never_merges_D5():
     h = region_merging_kernel(labels, topo.face_pairs, normals, areas, np.zeros(5, bool), False)
     assert h.merges.shape == (0, 2)
     assert naive.region_merging(labels, f, normals, areas, np.zeros(5, bool), False) == []
+
+
+def ridge_on_a_plate(n_arc=24, n_x=8, arc=math.pi):
+    """A plate z = 0 with a cylindrical ridge of radius 1 along x, spanning
+    `arc` radians of the cylinder, meeting the plate along two creases."""
+    t0 = (math.pi - arc) / 2
+    thetas = np.linspace(t0, t0 + arc, n_arc + 1)
+    ys = np.concatenate([
+        np.linspace(3.0, math.cos(t0), 5)[:-1],
+        np.cos(thetas),
+        np.linspace(math.cos(t0 + arc), -3.0, 5)[1:],
+    ])
+    zs = np.concatenate([np.zeros(4), np.sin(thetas) - math.sin(t0), np.zeros(4)])
+    xs = np.linspace(0.0, 4.0, n_x + 1)
+    v = np.array([[x, y, z] for x in xs for y, z in zip(ys, zs)])
+    c = len(ys)
+    f = []
+    for i in range(n_x):
+        for j in range(c - 1):
+            a, b, d, e = i * c + j, i * c + j + 1, (i + 1) * c + j, (i + 1) * c + j + 1
+            f += [[a, b, d], [b, e, d]]
+    return v, np.array(f, dtype=np.int64)
+
+
+@pytest.mark.parametrize("arc, merges", [(math.pi, False), (math.pi / 3, True)])
+def test_a_region_whose_normals_spread_widely_never_merges_D6b(arc, merges, monkeypatch):
+    # LSC off keeps the ridge whole in stage 1. Over a half cylinder its
+    # normals' mean resultant length is 2/pi < cos 30: its mean normal points
+    # straight up like the plate's, yet it must not merge across the 90-degree
+    # creases. A 60-degree ridge (length 0.95) is a region like any other.
+    v, f = ridge_on_a_plate(arc=arc)
+    normals, areas, _ = face_geometry(v, f)
+    assert (normals[:, 2] > -1e-12).all()
+    seg = segment(v, f, lsc=False, trim_angle=None)
+    assert seg.stage_region_counts["triangle_merging"] == 3
+    assert seg.stage_region_counts["region_merging"] == (1 if merges else 3)
+    labels = seg.stage_labels["triangle_merging"]
+    topo = build_topology(f, v.shape[0])
+    h = region_merging_kernel(labels, topo.face_pairs, normals, areas, np.zeros(len(f), bool), False)
+    ref = naive.region_merging(labels, f, normals, areas, np.zeros(len(f), bool), False)
+    assert [[a, b] for a, b, _ in ref] == h.merges.tolist()
+    # With only exact cancellation ruled out, the ridge's upward mean normal
+    # would join both plate halves to it at an angle of 0.
+    monkeypatch.setattr(region_merging, "NO_NORMAL_TOL", 1e-9)
+    assert segment(v, f, lsc=False, trim_angle=None).stage_region_counts["region_merging"] == 1
 
 
 def test_ties_go_to_the_smaller_region_pair_D6():

@@ -14,8 +14,17 @@ Conventions, so that the result is defined to the last bit:
   ``S[a] . S[b] < 0`` (the regions are then flipped to agree);
 * "smallest angle" is "largest ``dot(N_a, N_b)``" (``|dot|`` when
   unoriented), and the pair merges while ``dot >= cos(region_angle)``;
-* a region whose sum has length at most ``1e-9`` times its area (a closed
-  surface, or only degenerate faces) has no normal and never merges.
+* a region whose sum has length at most ``cos(30 deg)`` times its area has
+  no normal and never merges (docs/ALGORITHM.md D6b). ``|S| / area`` is
+  the mean resultant length of the region's normals: 1 for a plane, about
+  0.99 for a noisy one, at least ``cos(tri_angle)`` for every stage-1
+  region with LSC on, but about 0 for a whole cylinder or a closed surface
+  and about 0.7 for a 45-degree conical chamfer ring. The mean normal of
+  such a region points along an axis, not at its surface: a hole's wall
+  would otherwise merge with the plane it is drilled in at an angle of 0,
+  across a 90-degree crease (LSC off, where stage 1 keeps curved patches
+  whole). The rule does not depend on `region_angle`, so every threshold
+  still replays a prefix of one merge sequence.
 
 The merge sequence is recorded **to the end** (until no adjacent pair with
 normals is left), not only up to `region_angle`: because the process is
@@ -68,7 +77,8 @@ from .labels import relabel_first_appearance
 
 __all__ = ["RegionHierarchy", "region_merging_kernel", "NO_NORMAL_TOL"]
 
-NO_NORMAL_TOL = 1e-9
+# A region merges only while |sum of area * normal| > NO_NORMAL_TOL * area (D6b).
+NO_NORMAL_TOL = math.cos(math.radians(30.0))
 # A heap is re-keyed at its region's normal once that drifted this far (radians).
 _MAX_DRIFT = 0.05
 
