@@ -133,7 +133,7 @@ def remesh(v, f, target_pct, feature_deg=20.0):
     return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64)
 
 
-def closest_triangle(points, tri, chunk=512):
+def closest_triangle(points, tri, chunk=512, point_normals=None, tri_normals=None, tie=0.0):
     """Index of the triangle of `tri` (m, 3, 3) closest to each of `points` (n, 3).
 
     Exact point-triangle distances (Ericson, *Real-Time Collision Detection*,
@@ -141,6 +141,12 @@ def closest_triangle(points, tri, chunk=512):
     upper bound per point comes from the triangle owning the nearest of a
     few barycentric samples (scipy cKDTree); only triangles whose bounding
     sphere comes within that bound are then measured exactly.
+
+    With `point_normals` and `tri_normals`, every triangle within `tie` of
+    the smallest distance counts as closest and the one whose normal agrees
+    best with the point's wins: two bodies touching along a face give two
+    coincident, opposite triangles, and the point belongs to the one it
+    faces like.
     """
     from scipy.spatial import cKDTree
 
@@ -158,10 +164,20 @@ def closest_triangle(points, tri, chunk=512):
     out = guess.copy()
     for s in range(0, len(points), chunk):
         p = points[s : s + chunk]
-        near = np.linalg.norm(p[:, None] - centre[None], axis=2) - radius[None] <= upper[s : s + chunk, None] * (1 + 1e-9) + 1e-12
+        bound = upper[s : s + chunk, None] * (1 + 1e-9) + 1e-12 + tie
+        near = np.linalg.norm(p[:, None] - centre[None], axis=2) - radius[None] <= bound
         pi, ti = np.nonzero(near)
         d = _point_triangle_sqdist(p[pi], a[ti], b[ti], c[ti], ab[ti], ac[ti])
-        order = np.lexsort((ti, d, pi))  # per point: smallest distance, then smallest index
+        if point_normals is not None:
+            dist = np.sqrt(d)
+            dmin = np.full(len(p), np.inf)
+            np.minimum.at(dmin, pi, dist)
+            keep = dist <= dmin[pi] + tie
+            pi, ti, d = pi[keep], ti[keep], d[keep]
+            agree = np.einsum("ij,ij->i", point_normals[s + pi], tri_normals[ti])
+            order = np.lexsort((ti, d, -agree, pi))  # per point: best normal, then distance, index
+        else:
+            order = np.lexsort((ti, d, pi))  # per point: smallest distance, then smallest index
         first = np.ones(len(order), bool)
         first[1:] = pi[order][1:] != pi[order][:-1]
         out[s + pi[order][first]] = ti[order][first]
@@ -200,8 +216,20 @@ def _point_triangle_sqdist(p, a, b, c, ab, ac):
 
 
 def transfer_labels(v0, f0, v1, f1, labels):
-    """Label of each new face = label of the original triangle closest to its centroid."""
-    return np.asarray(labels)[closest_triangle(v1[f1].mean(axis=1), v0[f0])]
+    """Label of each new face = label of the original triangle closest to its centroid.
+
+    Original triangles within 1e-6 of the bounding-box diagonal of the
+    closest one tie, and the tie goes to the one whose normal agrees best
+    with the new face's: where two bodies of a part touch, their coincident
+    faces point opposite ways and a face takes the label of its own side.
+    """
+    from meshseg.geometry import face_geometry
+
+    n0 = face_geometry(v0, f0)[0]
+    n1 = face_geometry(v1, f1)[0]
+    tie = 1e-6 * float(np.linalg.norm(v0.max(axis=0) - v0.min(axis=0)))
+    idx = closest_triangle(v1[f1].mean(axis=1), v0[f0], point_normals=n1, tri_normals=n0, tie=tie)
+    return np.asarray(labels)[idx]
 
 
 def icosahedron_5120():
@@ -550,7 +578,9 @@ def section_noisy(args, log, tally):
         f"Each model of section 1 remeshed to near-uniform triangles (target edge {target:g} % of the "
         "bounding-box diagonal, 10 iterations, feature angle 20 deg), `.sharp.seg` carried over to "
         "each new face from the original triangle closest to its centroid (exact point-triangle "
-        "distance, brute force). Then isotropic Gaussian noise per coordinate with "
+        "distance; triangles within 1e-6 of the diagonal of the closest tie, and the one whose "
+        "normal agrees best wins, so that where two bodies touch a face keeps its own side's "
+        "label). Then isotropic Gaussian noise per coordinate with "
         "sigma = X % of the remeshed mean edge length; "
         f"{len(seeds)} seed(s) (X = 0 is deterministic: 1 run). meshseg with LSC off and otherwise "
         "default parameters, against the carried-over `.sharp.seg`. Truth regions = distinct "
