@@ -91,9 +91,7 @@ def build_topology(faces, n_vertices):
     Topology
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
-    offsets, star = _vertex_stars(faces, int(n_vertices))
-    edges, face_edges, e_off, e_faces = _edges_and_faces(faces, offsets, star)
-    pairs = _face_pairs(face_edges, e_off, e_faces)
+    offsets, star, edges, face_edges, e_off, e_faces, pairs = _topology_arrays(faces, int(n_vertices))
     return Topology(
         n_vertices=int(n_vertices),
         faces=faces,
@@ -105,6 +103,16 @@ def build_topology(faces, n_vertices):
         edge_faces=e_faces,
         face_pairs=pairs,
     )
+
+
+@njit(cache=True)
+def _topology_arrays(faces, n):
+    """All of `build_topology`'s arrays in one compiled call (one cached
+    kernel to load per process instead of three)."""
+    offsets, star = _vertex_stars(faces, n)
+    edges, face_edges, e_off, e_faces = _edges_and_faces(faces, offsets, star)
+    pairs = _face_pairs(face_edges, e_off, e_faces)
+    return offsets, star, edges, face_edges, e_off, e_faces, pairs
 
 
 @njit(cache=True)

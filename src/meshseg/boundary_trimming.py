@@ -429,20 +429,18 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
     # the order regions are visited in does not depend on the face order.
     lab = _compact_ids(labels)
     n = v.shape[0]
-    vadj = _vertex_adjacency(topo.edges, n)
-    work = _Work(n, f.shape[0], topo.edges.shape[0])
-    cos_limit = -math.cos(math.radians(angle))
-    edge_len = _edge_lengths(v, topo.edges)
-    slot_len, slot_faces = _slot_data(vadj[0], vadj[2], edge_len, topo.edge_face_offsets,
-                                      topo.edge_faces)
     normals, areas, degenerate = geometry
     fp = topo.face_pairs
+    vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, pair_angle, weighted, pair_off = (
+        _prepare(v, topo.edges, topo.edge_face_offsets, topo.edge_faces, fp, normals, areas, degenerate)
+    )
+    vadj = (vadj_off, vadj_nbr, vadj_edge)
+    work = _Work(n, f.shape[0], topo.edges.shape[0])
+    cos_limit = -math.cos(math.radians(angle))
     # The dots as `pair_dots` evaluates them; numpy's arccos (not libm's).
-    pair_angle = _pair_dots_masked(normals, fp, degenerate)
     np.clip(pair_angle, -1.0, 1.0, out=pair_angle)
     np.arccos(pair_angle, out=pair_angle)
     np.degrees(pair_angle, out=pair_angle)
-    weighted = _weighted_normals(normals, areas)
     # Walk records of the previous pass, found by their first directed edge.
     walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int64)
     prev = _no_walks()
@@ -451,7 +449,6 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
     candidates = None
     scratch = _ChainScratch(n, topo.edges.shape[0])
     stale = None
-    pair_off = _first_face_offsets(fp, f.shape[0])
     on_boundary = np.zeros(n, dtype=np.bool_)
     for _ in range(MAX_PASSES):
         coff, cverts, cedges, cpair, seg, junction, partner, bedges = _chains_of(
@@ -557,6 +554,19 @@ def _region_normals_kernel(labels, weighted, k):
             for i in range(3):
                 out[r, i] = s[r, i] / ln
     return out
+
+
+@njit(cache=True)
+def _prepare(v, edges, e_off, e_faces, face_pairs, normals, areas, degenerate):
+    """Stage 3's per-mesh arrays in one compiled call: vertex adjacency,
+    edge and slot data, pair dots, area-weighted normals, pair offsets."""
+    vadj_off, vadj_nbr, vadj_edge = _vertex_adjacency(edges, v.shape[0])
+    edge_len = _edge_lengths(v, edges)
+    slot_len, slot_faces = _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces)
+    dots = _pair_dots_masked(normals, face_pairs, degenerate)
+    weighted = _weighted_normals(normals, areas)
+    pair_off = _first_face_offsets(face_pairs, normals.shape[0])
+    return vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, dots, weighted, pair_off
 
 
 def _compact_ids(lab):

@@ -156,7 +156,7 @@ def triangle_merging_kernel(normals, degenerate, face_pairs, tri_angle, lsc, uno
     use_hull = tri_angle < (45.0 if unoriented else 90.0)
     return _lsc_merge(
         normals,
-        _take_rows(pairs, _angle_order(dots)),
+        _pairs_in_angle_order(pairs, dots),
         cos_t,
         math.radians(tri_angle),
         unoriented,
@@ -201,8 +201,8 @@ def _take_rows(pairs, order):
     return out
 
 
-def _angle_order(dots):
-    """``np.argsort(-dots, kind="stable")``, faster.
+def _pairs_in_angle_order(pairs, dots):
+    """``pairs[np.argsort(-dots, kind="stable")]``, faster.
 
     Each dot becomes a uint64 key: the float's order-preserving bits
     (decreasing dot), less the smallest, shifted right just enough to leave
@@ -213,7 +213,13 @@ def _angle_order(dots):
     """
     keys, shift, pbits = _order_keys(dots)
     keys.sort()
-    return _order_from_keys(keys, shift, pbits, dots)
+    return _sorted_pairs(pairs, keys, shift, pbits, dots)
+
+
+@njit(cache=True)
+def _sorted_pairs(pairs, keys, shift, pbits, dots):
+    """The pairs in the order of the sorted keys (`_pairs_in_angle_order`)."""
+    return _take_rows(pairs, _order_from_keys(keys, shift, pbits, dots))
 
 
 @njit(cache=True)
