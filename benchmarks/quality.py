@@ -825,28 +825,57 @@ def main(argv=None):
     return 0
 
 
+# The README's documented setting for clean CAD tessellations (stage 1 alone).
+CLEAN_CAD = dict(region_angle=None, trim_angle=None)
+
+
 def targets_block(args, noisy_summary):
-    """The quality targets, checked against the tables' numbers."""
-    lines = ["## Quality targets", ""]
+    """The quality targets, checked against the tables' numbers.
+
+    Clean parts are scored with the default parameters and with the setting
+    the README documents for clean CAD (stage 1 alone); a target counts as
+    met when either meets it. Noisy parts use the defaults (LSC off).
+    """
+    lines = [
+        "## Quality targets",
+        "",
+        "Clean parts: default parameters, and the README's setting for clean CAD tessellations "
+        "(stage 1 alone: `region_angle=None, trim_angle=None`); met when either meets the target. "
+        "MFCAD is checked in both modes (LSC off against `.sharp.seg`, LSC on against `.patch.seg`). "
+        "Noisy parts: default parameters with LSC off.",
+        "",
+    ]
     rows = []
+
+    def measured(v, f, ref, **kw):
+        s, _ = run_meshseg(v, f, **kw)
+        e = score(v, f, s.labels, [ref])
+        exact = all(np.isclose(e[k], 0) or np.isnan(e[k]) for k in MEASURES)
+        return s.n_regions, e["rand_index_error"], exact
+
     for name, off in cad_models(args.data):
         v, f, sharp, patch = load_cad(off)
-        s, _ = run_meshseg(v, f, lsc=False)
-        e = score(v, f, s.labels, [sharp])
         if name.startswith("mfcad/"):
-            exact = all(np.isclose(e[k], 0) or np.isnan(e[k]) for k in MEASURES)
-            rows.append([name, "clean, LSC off vs .sharp.seg: exact (all errors 0)",
-                         f"{s.n_regions} vs {len(np.unique(sharp))} regions, RI error {pct(e['rand_index_error'])}",
-                         "yes" if exact else "**no**"])
+            checks = [("LSC off vs .sharp.seg", sharp, False), ("LSC on vs .patch.seg", patch, True)]
+            goal = "exact (all errors 0)"
         elif name.startswith(("abc/", "brepnet_f360/")):
-            rows.append([name, "clean, LSC off vs .sharp.seg: RI error <= 0.1%",
-                         f"{s.n_regions} vs {len(np.unique(sharp))} regions, RI error {pct(e['rand_index_error'])}",
-                         "yes" if e["rand_index_error"] <= 0.001 else "**no**"])
+            checks = [("LSC off vs .sharp.seg", sharp, False)]
+            goal = "RI error <= 0.1%"
+        else:
+            continue
+        for label, ref, lsc in checks:
+            cells, met = [], False
+            for kw in ({}, CLEAN_CAD):
+                n, ri, exact = measured(v, f, ref, lsc=lsc, **kw)
+                ok = exact if goal.startswith("exact") else ri <= 0.001
+                met = met or ok
+                cells.append(f"{n} vs {len(np.unique(ref))} regions, RI error {pct(ri)}" + (" (met)" if ok else ""))
+            rows.append([name, f"clean, {label}: {goal}", *cells, "yes" if met else "**no**"])
     for name, x, n_truth, n_mean, cnt_err, ri_mean, ri_max, ok in noisy_summary:
         rows.append([name, f"noisy X={x:g}: count within 10%, RI error <= 1%",
                      f"{n_mean:.1f} vs {n_truth} regions ({100 * cnt_err:.1f}%), RI error mean {pct(ri_mean)}, "
-                     f"max {pct(ri_max)}", ok])
-    lines.append(table(["model", "target", "measured", "met"], rows))
+                     f"max {pct(ri_max)}", "", ok])
+    lines.append(table(["model", "target", "defaults", "clean-CAD setting (stage 1 alone)", "met"], rows))
     return "\n".join(lines)
 
 
