@@ -412,6 +412,8 @@ def _fan(flat, counts):
     """
     flat = np.asarray(flat, dtype=np.int64)
     counts = np.asarray(counts, dtype=np.int64)
+    if counts.size and flat.size == 3 * counts.size and (counts == 3).all():
+        return flat.reshape(-1, 3).copy()  # triangles only: nothing to fan
     starts = np.concatenate(([0], np.cumsum(counts)[:-1])) if counts.size else counts
     n_tri = np.maximum(counts - 2, 0)
     poly = np.repeat(np.arange(counts.size), n_tri)

@@ -9,11 +9,11 @@ the same.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ._validate import check_mesh
 from .adjacency import build_topology
 from .geometry import face_geometry
-from .labels import split_connected
 
 __all__ = ["mesh_statistics"]
 
@@ -53,52 +53,99 @@ def mesh_statistics(vertices, faces, *, topology=None):
     v, f = check_mesh(vertices, faces)
     topo = build_topology(f, v.shape[0]) if topology is None else topology
     _, areas, degenerate = face_geometry(v, f)
-    valence = topo.edge_valence
     edges = topo.edges
-    lengths = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
     m = f.shape[0]
-    zeros = np.zeros(m, dtype=np.int64)
-    edge_comp = split_connected(zeros, topo.face_pairs)
-    vert_comp = split_connected(zeros, _vertex_face_pairs(topo))
-    inconsistent = _inconsistent_edges(f, topo.face_edges, valence)
+    n_border, n_nonmanifold, length_sum, n_edge_comp, n_vert_comp, inconsistent = _summary(
+        v, f, edges, topo.edge_face_offsets, topo.face_edges, topo.vertex_face_offsets,
+        topo.vertex_faces, topo.face_pairs,
+    )
+    n_edges = int(edges.shape[0])
     return {
         "vertices": int(v.shape[0]),
         "triangles": int(m),
-        "edges": int(edges.shape[0]),
-        "boundary_edges": int(np.count_nonzero(valence == 1)),
-        "non_manifold_edges": int(np.count_nonzero(valence > 2)),
-        "watertight": bool(edges.shape[0] > 0 and np.all(valence == 2)),
+        "edges": n_edges,
+        "boundary_edges": int(n_border),
+        "non_manifold_edges": int(n_nonmanifold),
+        "watertight": bool(n_edges > 0 and n_border == 0 and n_nonmanifold == 0),
         "degenerate_faces": int(np.count_nonzero(degenerate)),
-        "components": int(vert_comp.max()) + 1 if m else 0,
-        "edge_components": int(edge_comp.max()) + 1 if m else 0,
-        "inconsistent_edges": inconsistent,
-        "consistently_oriented": inconsistent == 0,
-        "mean_edge_length": float(lengths.mean()) if lengths.size else 0.0,
+        "components": int(n_vert_comp),
+        "edge_components": int(n_edge_comp),
+        "inconsistent_edges": int(inconsistent),
+        "consistently_oriented": bool(inconsistent == 0),
+        "mean_edge_length": float(length_sum / n_edges) if n_edges else 0.0,
         "bbox_min": v.min(axis=0).tolist(),
         "bbox_max": v.max(axis=0).tolist(),
         "surface_area": float(areas.sum()),
     }
 
 
-def _vertex_face_pairs(topo):
-    """Pairs of consecutive faces in each vertex star: connects every star."""
-    off = topo.vertex_face_offsets
-    star = topo.vertex_faces
-    if star.size < 2:
-        return np.zeros((0, 2), dtype=np.int64)
-    same = np.ones(star.size - 1, dtype=bool)
-    # a pair (j, j + 1) crosses into the next vertex's star where j + 1 starts one
-    starts = off[1:-1]
-    same[starts[(starts > 0) & (starts < star.size)] - 1] = False
-    j = np.flatnonzero(same)
-    return np.stack([star[j], star[j + 1]], axis=1)
+@njit(cache=True)
+def _root(parent, x):
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
 
 
-def _inconsistent_edges(faces, face_edges, valence):
-    """Two-face edges traversed in the same direction by both faces."""
-    nxt = np.roll(faces, -1, axis=1)
-    sign = np.where(faces < nxt, 1, -1)
-    ok = face_edges >= 0
-    # a face with a repeated corner can list one edge twice; count each side once
-    total = np.bincount(face_edges[ok], weights=sign[ok], minlength=valence.shape[0])
-    return int(np.count_nonzero((valence == 2) & (total != 0)))
+@njit(cache=True)
+def _components(parent):
+    n = 0
+    for f in range(parent.shape[0]):
+        if _root(parent, f) == f:
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _summary(v, faces, edges, e_off, face_edges, vf_off, vf, face_pairs):
+    """Border and non-manifold edge counts, total edge length, the numbers
+    of edge- and vertex-connected face components, and the two-face edges
+    both faces run in the same direction (one pass over each array)."""
+    ne = edges.shape[0]
+    n_border = 0
+    n_nonmanifold = 0
+    length = 0.0
+    for e in range(ne):
+        c = e_off[e + 1] - e_off[e]
+        if c == 1:
+            n_border += 1
+        elif c > 2:
+            n_nonmanifold += 1
+        a, b = edges[e, 0], edges[e, 1]
+        dx = v[a, 0] - v[b, 0]
+        dy = v[a, 1] - v[b, 1]
+        dz = v[a, 2] - v[b, 2]
+        length += np.sqrt(dx * dx + dy * dy + dz * dz)
+    m = faces.shape[0]
+    parent = np.arange(m)
+    for i in range(face_pairs.shape[0]):
+        ra = _root(parent, face_pairs[i, 0])
+        rb = _root(parent, face_pairs[i, 1])
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    n_edge = _components(parent)
+    # Faces sharing a vertex: every face of a star joins the star's first.
+    for x in range(vf_off.shape[0] - 1):
+        if vf_off[x + 1] - vf_off[x] < 2:
+            continue
+        r0 = _root(parent, vf[vf_off[x]])
+        for i in range(vf_off[x] + 1, vf_off[x + 1]):
+            r = _root(parent, vf[i])
+            if r != r0:
+                lo = min(r, r0)
+                parent[max(r, r0)] = lo
+                r0 = lo
+    n_vertex = _components(parent)
+    # Direction sum per edge: +1 where a face runs it from its smaller
+    # vertex, -1 otherwise (a face listing one edge twice counts each side).
+    total = np.zeros(ne, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            e = face_edges[f, k]
+            if e >= 0:
+                total[e] += 1 if faces[f, k] < faces[f, (k + 1) % 3] else -1
+    inconsistent = 0
+    for e in range(ne):
+        if e_off[e + 1] - e_off[e] == 2 and total[e] != 0:
+            inconsistent += 1
+    return n_border, n_nonmanifold, length, n_edge, n_vertex, inconsistent
