@@ -12,7 +12,6 @@ from meshseg.adjacency import build_topology
 from meshseg.boundary_trimming import (
     _compact_ids,
     _region_normals,
-    _weighted_normals,
     trim_boundaries,
 )
 from meshseg.geometry import face_geometry
@@ -62,7 +61,7 @@ def test_region_normals_match_bincount():
     w = areas[:, None] * normals
     s = np.stack([np.bincount(lab, weights=w[:, i], minlength=7) for i in range(3)], axis=1)
     want = s / np.linalg.norm(s, axis=1)[:, None]
-    assert np.array_equal(_region_normals(lab, _weighted_normals(normals, areas), 7), want)
+    assert np.array_equal(_region_normals(lab, normals, areas, 7), want)
 
 
 def test_disconnected_input_regions_are_split():

@@ -427,11 +427,17 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
     """`trim_boundaries` on validated input, with the faces' `face_geometry`."""
     # Compact ids in the order of the input ids (not of the faces), so that
     # the order regions are visited in does not depend on the face order.
-    lab = _compact_ids(labels)
+    lab = _trim_passes(v, f, _compact_ids(labels), angle, order, topo, geometry)
+    # The passes' arrays are freed by now: the split does not add to the peak.
+    return split_connected(lab, topo.face_pairs)
+
+
+def _trim_passes(v, f, lab, angle, order, topo, geometry):
+    """The trimming passes on compact ids; returns the labels (not yet split)."""
     n = v.shape[0]
     normals, areas, degenerate = geometry
     fp = topo.face_pairs
-    vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, pair_angle, weighted, pair_off = (
+    vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, pair_angle, pair_off = (
         _prepare(v, topo.edges, topo.edge_face_offsets, topo.edge_faces, fp, normals, areas, degenerate)
     )
     vadj = (vadj_off, vadj_nbr, vadj_edge)
@@ -442,7 +448,7 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
     np.arccos(pair_angle, out=pair_angle)
     np.degrees(pair_angle, out=pair_angle)
     # Walk records of the previous pass, found by their first directed edge.
-    walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int64)
+    walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int32)  # record ids < 2**31
     prev = _no_walks()
     # Edges that may be boundary edges: all at first, then the previous
     # boundary edges and the edges at vertices of faces that moved.
@@ -466,12 +472,12 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
         reg_off, reg_faces = _group_faces(lab, k)
         if stale is None:
             rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
-            rn = _region_normals(lab, weighted, k)
+            rn = _region_normals(lab, normals, areas, k)
         else:
             # Only regions with faces at moved faces' vertices changed; the
             # others keep their values (the same sums, in the same order).
             rough, rn = rough[:k], rn[:k]
-            _update_region_stats(stale, reg_off, reg_faces, lab, weighted, pair_off,
+            _update_region_stats(stale, reg_off, reg_faces, lab, normals, areas, pair_off,
                                  topo.face_pairs, pair_angle, ROUGH_ANGLE, rough, rn)
         work.dirty[:] = False
         changed = _trim_pass(
@@ -495,7 +501,7 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
         walk_at[keys.reshape(-1)[hit]] = hit
         chain_of = np.repeat(np.arange(nc), np.diff(coff))
         prev = (coff, cverts, seg, cpair, cyclic, chain_of, rec, keys.reshape(-1))
-    return split_connected(lab, topo.face_pairs)
+    return lab
 
 
 # ----------------------------------------------------------------------------
@@ -520,33 +526,23 @@ def _rough_regions(labels, face_pairs, pair_angle, k):
     return _rough_kernel(labels, face_pairs, pair_angle, k, ROUGH_ANGLE)
 
 
-def _region_normals(labels, weighted, k):
+def _region_normals(labels, normals, areas, k):
     """(k, 3) area-weighted unit normals of the regions (zero where they cancel).
 
-    `weighted` is `_weighted_normals`; the sums run in face order, as
-    ``np.bincount`` adds.
+    Sums of ``area * normal`` in face order, as ``np.bincount`` adds.
     """
-    return _region_normals_kernel(labels, weighted, k)
+    return _region_normals_kernel(labels, normals, areas, k)
 
 
 @njit(cache=True)
-def _weighted_normals(normals, areas):
-    m = normals.shape[0]
-    w = np.empty((m, 3), dtype=np.float64)
-    for f in range(m):
-        for i in range(3):
-            w[f, i] = areas[f] * normals[f, i]
-    return w
-
-
-@njit(cache=True)
-def _region_normals_kernel(labels, weighted, k):
+def _region_normals_kernel(labels, normals, areas, k):
     s = np.zeros((k, 3), dtype=np.float64)
     for f in range(labels.shape[0]):
         r = labels[f]
-        s[r, 0] += weighted[f, 0]
-        s[r, 1] += weighted[f, 1]
-        s[r, 2] += weighted[f, 2]
+        a = areas[f]
+        s[r, 0] += a * normals[f, 0]
+        s[r, 1] += a * normals[f, 1]
+        s[r, 2] += a * normals[f, 2]
     out = np.zeros((k, 3), dtype=np.float64)
     for r in range(k):
         ln = math.sqrt(s[r, 0] * s[r, 0] + s[r, 1] * s[r, 1] + s[r, 2] * s[r, 2])
@@ -559,14 +555,13 @@ def _region_normals_kernel(labels, weighted, k):
 @njit(cache=True)
 def _prepare(v, edges, e_off, e_faces, face_pairs, normals, areas, degenerate):
     """Stage 3's per-mesh arrays in one compiled call: vertex adjacency,
-    edge and slot data, pair dots, area-weighted normals, pair offsets."""
+    edge and slot data, pair dots, pair offsets."""
     vadj_off, vadj_nbr, vadj_edge = _vertex_adjacency(edges, v.shape[0])
     edge_len = _edge_lengths(v, edges)
     slot_len, slot_faces = _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces)
     dots = _pair_dots_masked(normals, face_pairs, degenerate)
-    weighted = _weighted_normals(normals, areas)
     pair_off = _first_face_offsets(face_pairs, normals.shape[0])
-    return vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, dots, weighted, pair_off
+    return vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, dots, pair_off
 
 
 def _compact_ids(lab):
@@ -675,7 +670,7 @@ def _stale_regions(dirty, vf_off, vf, labels, k):
 
 
 @njit(cache=True)
-def _update_region_stats(stale, reg_off, reg_faces, labels, weighted, pair_off, pairs,
+def _update_region_stats(stale, reg_off, reg_faces, labels, normals, areas, pair_off, pairs,
                          pair_angle, rough_angle, rough, rn):
     """Recompute `rough` and `rn` of the `stale` regions in place.
 
@@ -693,9 +688,10 @@ def _update_region_stats(stale, reg_off, reg_faces, labels, weighted, pair_off, 
         s2 = 0.0
         for i in range(reg_off[r], reg_off[r + 1]):
             f = reg_faces[i]
-            s0 += weighted[f, 0]
-            s1 += weighted[f, 1]
-            s2 += weighted[f, 2]
+            a = areas[f]
+            s0 += a * normals[f, 0]
+            s1 += a * normals[f, 1]
+            s2 += a * normals[f, 2]
             for p in range(pair_off[f], pair_off[f + 1]):
                 if labels[pairs[p, 1]] == r and not np.isnan(pair_angle[p]):
                     total += pair_angle[p]

@@ -154,9 +154,11 @@ def triangle_merging_kernel(normals, degenerate, face_pairs, tri_angle, lsc, uno
     if not lsc:
         return _components(m, pairs, normals, unoriented)
     use_hull = tri_angle < (45.0 if unoriented else 90.0)
+    ordered = _pairs_in_angle_order(pairs, dots)
+    del pairs, dots  # freed before the merge allocates its records
     return _lsc_merge(
         normals,
-        _pairs_in_angle_order(pairs, dots),
+        ordered,
         cos_t,
         math.radians(tri_angle),
         unoriented,
