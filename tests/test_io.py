@@ -628,6 +628,18 @@ def test_labels_round_trip(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["part.seg"]
 
 
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.one_of(st.integers(0, 40), st.integers(-(2**62), 2**62)), max_size=300),
+       st.sampled_from([np.int64, np.int32, np.uint16]))
+def test_label_file_text_is_one_decimal_per_line(tmp_path_factory, values, dtype):
+    info = np.iinfo(dtype)
+    labels = np.array([min(max(x, info.min), info.max) for x in values], dtype=dtype)
+    path = tmp_path_factory.mktemp("seg") / "x.seg"
+    write_labels(path, labels)
+    assert path.read_text() == "".join(f"{int(x)}\n" for x in labels.tolist())
+    np.testing.assert_array_equal(read_labels(path), labels.astype(np.int64))
+
+
 def test_write_labels_replaces_atomically_and_leaves_nothing_on_failure(tmp_path):
     path = tmp_path / "part.seg"
     write_labels(path, [1, 2, 3])
