@@ -464,8 +464,9 @@ def _trim_passes(v, f, lab, angle, order, topo, geometry):
         first = cverts[coff[:-1]]
         cyclic = (first == cverts[coff[1:] - 1]) & ~junction[first]
         pred = _chain_preds(coff, cverts, seg, partner)
-        rec = -np.ones((cverts.shape[0], 2, 5), dtype=np.int64)
-        keys = -np.ones((cverts.shape[0], 2), dtype=np.int64)
+        # int32: clock values, chain widths and vertex ids, and 2 * edge + 1.
+        rec = -np.ones((cverts.shape[0], 2, 5), dtype=np.int32)
+        keys = -np.ones((cverts.shape[0], 2), dtype=np.int32)
         k = int(lab.max()) + 1
         nb_off, nb_ids, on_border = _region_neighbours(coff, cedges, cpair, edge_len, k)
         on_boundary[scratch.bverts] = True  # the chain vertices
@@ -650,7 +651,7 @@ def _rough_kernel(labels, face_pairs, pair_angle, k, rough_angle):
 @njit(cache=True)
 def _first_face_offsets(pairs, m):
     """CSR offsets of the face pairs by first face (they are sorted by it)."""
-    off = np.zeros(m + 1, dtype=np.int64)
+    off = np.zeros(m + 1, dtype=np.int32)  # a mesh has fewer than 2**31 face pairs
     for i in range(pairs.shape[0]):
         off[pairs[i, 0] + 1] += 1
     for f in range(m):
@@ -718,7 +719,7 @@ def _no_walks():
     e = np.zeros(0, dtype=np.int64)
     return (np.zeros(1, dtype=np.int64), e, np.zeros(0, dtype=np.bool_),
             np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.bool_), e,
-            np.zeros((0, 2, 5), dtype=np.int64), e)
+            np.zeros((0, 2, 5), dtype=np.int32), np.zeros(0, dtype=np.int32))
 
 
 class _Work:
@@ -795,15 +796,16 @@ def _chains_of(v, lab, topo, vadj, angle, *, border_fixed, candidates=None, scra
     (`_ChainScratch`) is reused; the junction flags returned are its own,
     valid until the next call.
     """
-    if candidates is None:
-        candidates = np.arange(topo.edges.shape[0], dtype=np.int64)
+    all_edges = candidates is None
+    if all_edges:
+        candidates = np.zeros(0, dtype=np.int64)
     if scratch is None:
         scratch = _ChainScratch(topo.n_vertices, topo.edges.shape[0])
     sc = scratch
     bverts, bedges = _classify(
         lab, topo.edges, topo.edge_face_offsets, topo.edge_faces,
-        topo.vertex_face_offsets, topo.vertex_faces, candidates, sc.is_bnd, sc.used, sc.bdeg,
-        sc.border, sc.nonmanifold, sc.junction, sc.bedges, sc.bverts,
+        topo.vertex_face_offsets, topo.vertex_faces, candidates, all_edges, sc.is_bnd, sc.used,
+        sc.bdeg, sc.border, sc.nonmanifold, sc.junction, sc.bedges, sc.bverts,
     )
     sc.bedges, sc.bverts = bedges, bverts
     is_bnd, bdeg, junction = sc.is_bnd, sc.bdeg, sc.junction
@@ -1002,15 +1004,15 @@ def _group_faces(labels, k):
 
 
 @njit(cache=True)
-def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, is_bnd, used, bdeg, border,
-              nonmanifold, junction, old_edges, old_verts):
+def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, all_edges, is_bnd, used, bdeg,
+              border, nonmanifold, junction, old_edges, old_verts):
     """Boundary edges, boundary degree of each vertex and junctions.
 
     Fills the flags `is_bnd`, `bdeg` and `junction` (after clearing them and
     `used`, `border`, `nonmanifold` on `old_edges` / `old_verts`, the
     previous call's result). Only the `candidates` (ascending edge ids, a
-    superset of the boundary edges) are looked at. Returns the boundary
-    vertices and the boundary edges, ascending.
+    superset of the boundary edges; every edge with `all_edges`) are looked
+    at. Returns the boundary vertices and the boundary edges, ascending.
     """
     for e in old_edges:
         is_bnd[e] = False
@@ -1020,9 +1022,11 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, is_bnd, use
         border[v] = False
         nonmanifold[v] = False
         junction[v] = False
-    bedges = np.empty(candidates.shape[0], dtype=np.int64)
+    nc = edges.shape[0] if all_edges else candidates.shape[0]
+    bedges = np.empty(nc if not all_edges else nc // 8 + 16, dtype=np.int64)
     nbe = 0
-    for e in candidates:
+    for ci in range(nc):
+        e = ci if all_edges else candidates[ci]
         s, t = e_off[e], e_off[e + 1]
         if t == s:
             continue
@@ -1043,6 +1047,10 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, is_bnd, use
                 nonmanifold[edges[e, 0]] = True
                 nonmanifold[edges[e, 1]] = True
         is_bnd[e] = True
+        if nbe == bedges.shape[0]:
+            grown = np.empty(2 * nbe, dtype=np.int64)
+            grown[:nbe] = bedges
+            bedges = grown
         bedges[nbe] = e
         nbe += 1
         bdeg[edges[e, 0]] += 1

@@ -267,6 +267,7 @@ def segment(
     ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented)
     roots, flip = triangle_merging_kernel(normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
     labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
+    del roots
     stage_labels["triangle_merging"] = labels
     seconds["triangle_merging"] = time.perf_counter() - t0
     report("triangle_merging", seconds["triangle_merging"])
@@ -276,6 +277,7 @@ def segment(
         report("region_merging", None)
         t0 = time.perf_counter()
         hierarchy = region_merging_kernel(labels.copy(), topo.face_pairs, normals, areas, flip, unoriented)
+        del flip
         labels = hierarchy.labels_at(region_angle)
         stage_labels["region_merging"] = labels
         seconds["region_merging"] = time.perf_counter() - t0
