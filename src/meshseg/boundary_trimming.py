@@ -727,10 +727,11 @@ class _Work:
 
     def __init__(self, n, m, e):
         self.dirty = np.zeros(n, dtype=np.bool_)
+        # Stamps stay int64; distances, ball positions and vertex ids fit int32.
         self.vmark = np.zeros(n, dtype=np.int64)
-        self.vdist = np.zeros(n, dtype=np.int64)
-        self.vloc = np.zeros(n, dtype=np.int64)
-        self.queue = np.zeros(n, dtype=np.int64)
+        self.vdist = np.zeros(n, dtype=np.int32)
+        self.vloc = np.zeros(n, dtype=np.int32)
+        self.queue = np.zeros(n, dtype=np.int32)
         self.rmark = np.zeros(n, dtype=np.int64)
         self.fmark = np.zeros(m, dtype=np.int64)
         self.fvis = np.zeros(m, dtype=np.int64)
@@ -738,8 +739,8 @@ class _Work:
         self.stamp = np.zeros(1, dtype=np.int64)
         # Change tracking across passes (see `_trim_pass`).
         self.tmark = np.zeros(n, dtype=np.int64)
-        self.tdist = np.zeros(n, dtype=np.int64)
-        self.tqueue = np.zeros(n, dtype=np.int64)
+        self.tdist = np.zeros(n, dtype=np.int32)
+        self.tqueue = np.zeros(n, dtype=np.int32)
         self.touch = -np.ones(n, dtype=np.int64)
         self.clock = np.zeros(1, dtype=np.int64)
         # Shortest-path state (see `_shortest`); the heap grows if it must.
