@@ -276,7 +276,8 @@ def segment(
     if region_angle is not None:
         report("region_merging", None)
         t0 = time.perf_counter()
-        hierarchy = region_merging_kernel(labels.copy(), topo.face_pairs, normals, areas, flip, unoriented)
+        # The hierarchy keeps stage 1's labels; `_build` hands the user copies.
+        hierarchy = region_merging_kernel(labels, topo.face_pairs, normals, areas, flip, unoriented)
         del flip
         labels = hierarchy.labels_at(region_angle)
         stage_labels["region_merging"] = labels
