@@ -377,6 +377,35 @@ def test_trimming_invariants(case, angle, order):
     assert same_partition(permuted, out[perm])
 
 
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(labelled_grids(), st.booleans())
+def test_network_lengths_and_pairs_match_the_edges(case, every_face):
+    # Region pairs, shared lengths and border lengths against a plain walk
+    # over the edges; one region per face makes every edge a boundary edge.
+    v, f, lab, _ = case
+    if every_face:
+        lab = np.arange(len(f))
+    net = boundary_network(v, f, lab)
+    faces_of = {}
+    for i, face in enumerate(f.tolist()):
+        for k in range(3):
+            a, b = face[k], face[(k + 1) % 3]
+            faces_of.setdefault((min(a, b), max(a, b)), []).append(i)
+    shared, border = {}, {}
+    for (a, b), fs in faces_of.items():
+        length = float(np.linalg.norm(v[a] - v[b]))
+        if len(fs) == 1:
+            border[int(lab[fs[0]])] = border.get(int(lab[fs[0]]), 0.0) + length
+        elif lab[fs[0]] != lab[fs[1]]:
+            key = (int(min(lab[fs[0]], lab[fs[1]])), int(max(lab[fs[0]], lab[fs[1]])))
+            shared[key] = shared.get(key, 0.0) + length
+    assert sorted(shared) == [tuple(p) for p in net.region_pairs.tolist()]
+    for (a, b), length in zip(net.region_pairs.tolist(), net.pair_lengths.tolist()):
+        assert length == pytest.approx(shared[(a, b)], rel=1e-12)
+    for r in range(net.n_regions):
+        assert net.border_lengths[r] == pytest.approx(border.get(r, 0.0), rel=1e-12, abs=1e-12)
+
+
 def test_inputs_are_not_modified_and_topology_is_reused(plane):
     v, f, cells, base = plane
     lab = base.copy()
