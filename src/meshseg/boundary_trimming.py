@@ -432,8 +432,18 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
     return split_connected(lab, topo.face_pairs)
 
 
+# Stage 3 keeps vertex, edge and face ids, directed-edge keys and its change
+# clock in int32 arrays: meshes up to about 700 million triangles.
+MAX_EDGES = (2**31 - 2) // 2
+
+
 def _trim_passes(v, f, lab, angle, order, topo, geometry):
     """The trimming passes on compact ids; returns the labels (not yet split)."""
+    if topo.edges.shape[0] > MAX_EDGES or topo.face_pairs.shape[0] >= 2**31:
+        raise ValueError(
+            f"boundary trimming supports meshes of up to {MAX_EDGES:,} edges, got "
+            f"{topo.edges.shape[0]:,} (skip it with trim_angle=None)"
+        )
     n = v.shape[0]
     normals, areas, degenerate = geometry
     fp = topo.face_pairs
