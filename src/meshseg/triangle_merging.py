@@ -724,6 +724,20 @@ def _merge_cones(rf, w, cl, r2):
     rf[w, 3] = r + 1e-12
 
 
+@njit(cache=True)
+def _remembers(ri, r, key):
+    """Whether region r's record holds the rejection `key` (2 * root + flip)."""
+    return ri[r, 5] == key or ri[r, 6] == key or ri[r, 7] == key
+
+
+@njit(cache=True)
+def _remember(ri, r, key):
+    """Push the rejection `key` onto region r's record, dropping the oldest of three."""
+    ri[r, 7] = ri[r, 6]
+    ri[r, 6] = ri[r, 5]
+    ri[r, 5] = key
+
+
 def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=None, prefetch=None):
     """Allocate the per-region state (numpy, so that large arrays get huge
     pages where the OS offers them) and run `_lsc_kernel`."""
@@ -823,12 +837,9 @@ def _lsc_kernel(
         if na == 1 and nb == 1:
             accept = True  # the pair itself is within tri_angle
         else:
-            if memo:
-                key_a = (rb << 1) | flip_b  # what ra remembers of rb
-                key_b = (ra << 1) | flip_b
-                if (ri[ra, 5] == key_a or ri[ra, 6] == key_a or ri[ra, 7] == key_a
-                        or ri[rb, 5] == key_b or ri[rb, 6] == key_b or ri[rb, 7] == key_b):
-                    continue
+            if memo and (_remembers(ri, ra, (rb << 1) | flip_b)
+                         or _remembers(ri, rb, (ra << 1) | flip_b)):
+                continue
             for j in range(3):
                 ca[j] = rf[ra, j]
                 cb[j] = sb * rf[rb, j]
@@ -911,12 +922,8 @@ def _lsc_kernel(
                     accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, False) >= cos_t
         if not accept:
             if memo:
-                ri[ra, 7] = ri[ra, 6]
-                ri[ra, 6] = ri[ra, 5]
-                ri[ra, 5] = (rb << 1) | flip_b
-                ri[rb, 7] = ri[rb, 6]
-                ri[rb, 6] = ri[rb, 5]
-                ri[rb, 5] = (ra << 1) | flip_b
+                _remember(ri, ra, (rb << 1) | flip_b)
+                _remember(ri, rb, (ra << 1) | flip_b)
             continue
         # ---- merge: the smaller region (l) joins the larger (w) ----
         # B's frame is A's times sb, and so is A's in B's.
