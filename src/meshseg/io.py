@@ -1181,11 +1181,13 @@ def write_labels(path, labels):
         raise TypeError(f"`labels` must be integers, got dtype {lab.dtype}")
     if lab.ndim != 1:
         raise ValueError(f"`labels` must be (m,), got shape {lab.shape}")
-    if lab.size and lab.min() >= 0 and lab.max() < max(1024, lab.size // 4):
+    if not lab.size:
+        text = ""
+    elif lab.min() >= 0 and lab.max() < max(1024, lab.size // 4):
         # Few distinct ids (regions): format each once, then pick.
         table = np.array([str(i) for i in range(int(lab.max()) + 1)], dtype=object)
         text = "\n".join(table[lab].tolist()) + "\n"
     else:
-        text = "\n".join(map(str, lab.tolist())) + "\n" if lab.size else ""
+        text = "\n".join(map(str, lab.tolist())) + "\n"
     with atomic_write(path, text=True) as fh:
         fh.write(text)
