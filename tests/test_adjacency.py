@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import PROPERTY, edge_map, face_sides, small_meshes, tet
 from hypothesis import given
 
 import naive
-from meshseg.adjacency import build_topology
+from meshseg.adjacency import MAX_FACES, build_topology
 
 
 def check_topology(vertices, faces):
@@ -16,7 +17,10 @@ def check_topology(vertices, faces):
     # Face pairs: every pair sharing an edge once, i < j, sorted (O(m^2) reference).
     ref = naive.adjacent_pairs(faces)
     np.testing.assert_array_equal(topo.face_pairs, ref)
-    assert topo.face_pairs.dtype == np.int64 and topo.face_pairs.shape[1] == 2
+    assert topo.face_pairs.shape[1] == 2
+    for name in ("vertex_face_offsets", "vertex_faces", "edges", "face_edges", "edge_face_offsets",
+                 "edge_faces", "face_pairs"):
+        assert getattr(topo, name).dtype == np.int32, name
 
     # Edges: the unique undirected sides, (lo, hi) sorted.
     emap = edge_map(faces)
@@ -93,3 +97,12 @@ def test_repeated_index_face_has_one_edge():
     assert topo.face_edges[1].tolist().count(-1) == 1
     assert sorted(face_sides(f[2])) == [(0, 1)]
     assert topo.face_pairs.tolist() == [[0, 1], [0, 2], [1, 2]]
+
+
+def test_too_large_for_int32_topology_is_refused():
+    # A broadcast view: the shape of a huge mesh without its memory.
+    faces = np.broadcast_to(np.array([[0, 1, 2]]), (MAX_FACES + 1, 3))
+    with pytest.raises(ValueError, match="int32 topology holds at most"):
+        build_topology(faces, 3)
+    with pytest.raises(ValueError, match="2\\*\\*31 - 1 vertices"):
+        build_topology(np.array([[0, 1, 2]]), 2**31)

@@ -11,7 +11,9 @@ import numbers
 
 import numpy as np
 
-__all__ = ["check_mesh", "check_angle", "check_positive_int", "check_bool", "check_labels"]
+__all__ = [
+    "check_mesh", "check_angle", "check_positive_int", "check_bool", "check_labels", "index_pairs",
+]
 
 
 def check_mesh(vertices, faces):
@@ -121,3 +123,15 @@ def _as_array(x, name):
         return np.asarray(x)
     except (ValueError, TypeError) as exc:  # ragged lists, objects numpy cannot convert
         raise ValueError(f"`{name}` could not be converted to an array: {exc}") from None
+
+
+def index_pairs(pairs):
+    """`pairs` as a C-contiguous (p, 2) array of int32 or int64 indices.
+
+    Topology arrays are int32 and pass through without a copy; other
+    integer arrays become int64 (kernels compile for both).
+    """
+    a = np.asarray(pairs)
+    if a.dtype != np.int32:
+        a = a.astype(np.int64, copy=False)
+    return np.ascontiguousarray(a).reshape(-1, 2)

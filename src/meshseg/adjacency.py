@@ -18,32 +18,41 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["Topology", "build_topology"]
+__all__ = ["Topology", "build_topology", "MAX_FACES"]
+
+# The largest mesh whose topology fits int32 indices: the vertex stars and
+# the edge-face lists hold up to 3 entries per face.
+MAX_FACES = (2**31 - 1) // 3
 
 
 @dataclass(frozen=True)
 class Topology:
     """Connectivity of a triangle mesh (no geometry).
 
+    Index arrays are int32 (half the memory of int64, and half the memory
+    traffic of every kernel that walks them); `build_topology` refuses
+    meshes too large for them (`MAX_FACES`).
+
     Attributes
     ----------
     n_vertices : int
     faces : (m, 3) int64
-    vertex_face_offsets : (n + 1,) int64
+        The validated input faces (not a copy).
+    vertex_face_offsets : (n + 1,) int32
         CSR offsets: the faces around vertex ``v`` are
         ``vertex_faces[vertex_face_offsets[v]:vertex_face_offsets[v + 1]]``,
         ascending.
-    vertex_faces : (s,) int64
-    edges : (e, 2) int64
+    vertex_faces : (s,) int32
+    edges : (e, 2) int32
         Unique undirected edges, ``edges[:, 0] < edges[:, 1]``, sorted by
         ``(edges[:, 0], edges[:, 1])``.
-    face_edges : (m, 3) int64
+    face_edges : (m, 3) int32
         Edge id of side ``k`` (corners ``k`` and ``k + 1``) of each face; -1
         where the side collapses (repeated vertex).
-    edge_face_offsets : (e + 1,) int64
-    edge_faces : (t,) int64
+    edge_face_offsets : (e + 1,) int32
+    edge_faces : (t,) int32
         CSR: the faces of edge ``i``, ascending.
-    face_pairs : (p, 2) int64
+    face_pairs : (p, 2) int32
         Every adjacent face pair once, ``i < j``, sorted by ``(i, j)``.
     """
 
@@ -73,7 +82,7 @@ class Topology:
             if e >= 0:
                 out.append(self.edge_faces[self.edge_face_offsets[e] : self.edge_face_offsets[e + 1]])
         if not out:
-            return np.zeros(0, dtype=np.int64)
+            return np.zeros(0, dtype=np.int32)
         nb = np.unique(np.concatenate(out))
         return nb[nb != f]
 
@@ -89,7 +98,18 @@ def build_topology(faces, n_vertices):
     Returns
     -------
     Topology
+
+    Raises
+    ------
+    ValueError
+        If the mesh has more than `MAX_FACES` faces or 2**31 vertices.
     """
+    m = np.shape(faces)[0]
+    if m > MAX_FACES or n_vertices >= 2**31:
+        raise ValueError(
+            f"the mesh has {m:,} faces and {int(n_vertices):,} vertices; meshseg's "
+            f"int32 topology holds at most {MAX_FACES:,} faces and 2**31 - 1 vertices"
+        )
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     offsets, star, edges, face_edges, e_off, e_faces, pairs = _topology_arrays(faces, int(n_vertices))
     return Topology(
@@ -119,7 +139,7 @@ def _topology_arrays(faces, n):
 def _vertex_stars(faces, n):
     """CSR of the faces around each vertex (a face listed once per distinct corner)."""
     m = faces.shape[0]
-    counts = np.zeros(n + 1, dtype=np.int64)
+    counts = np.zeros(n + 1, dtype=np.int32)
     for f in range(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
         counts[a + 1] += 1
@@ -130,7 +150,7 @@ def _vertex_stars(faces, n):
     for v in range(n):
         counts[v + 1] += counts[v]
     fill = counts[:-1].copy()
-    star = np.empty(counts[n], dtype=np.int64)
+    star = np.empty(counts[n], dtype=np.int32)
     for f in range(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
         star[fill[a]] = f
@@ -154,10 +174,10 @@ def _edges_and_faces(faces, offsets, star):
     """
     m = faces.shape[0]
     n = offsets.shape[0] - 1
-    face_edges = -np.ones((m, 3), dtype=np.int64)
-    edges = np.empty((3 * m, 2), dtype=np.int64)
-    e_off = np.zeros(3 * m + 1, dtype=np.int64)
-    e_faces = np.empty(3 * m, dtype=np.int64)
+    face_edges = np.full((m, 3), -1, dtype=np.int32)
+    edges = np.empty((3 * m, 2), dtype=np.int32)
+    e_off = np.zeros(3 * m + 1, dtype=np.int32)
+    e_faces = np.empty(3 * m, dtype=np.int32)
     n_edges = 0
     n_inc = 0
     # Each face around a has at most two sides at a: one buffer fits all.
@@ -269,7 +289,7 @@ def _face_pairs(face_edges, e_off, e_faces):
                 g = e_faces[i]
                 if g > f and not _shares_earlier_edge(face_edges, f, k, g):
                     total += 1
-    pairs = np.empty((total, 2), dtype=np.int64)
+    pairs = np.empty((total, 2), dtype=np.int32)
     n = 0
     for f in range(m):
         start = n

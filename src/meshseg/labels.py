@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._validate import index_pairs
+
 __all__ = ["relabel_first_appearance", "split_connected", "region_pairs"]
 
 
@@ -81,7 +83,7 @@ def split_connected(labels, face_pairs):
         edge-connected component of a region of `labels`.
     """
     labels = np.ascontiguousarray(labels, dtype=np.int64)
-    pairs = np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2)
+    pairs = index_pairs(face_pairs)
     return _split_kernel(labels, pairs)
 
 

@@ -73,6 +73,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ._validate import index_pairs
 from .labels import relabel_first_appearance
 
 __all__ = ["RegionHierarchy", "region_merging_kernel", "NO_NORMAL_TOL"]
@@ -214,7 +215,7 @@ def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
     """
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     k = int(labels.max()) + 1
-    rp = _region_pairs(k, labels, np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2))
+    rp = _region_pairs(k, labels, index_pairs(face_pairs))
     sign = np.where(flip, -1.0, 1.0) if unoriented else np.ones(labels.shape[0])
     merges, dots = _greedy(
         k,

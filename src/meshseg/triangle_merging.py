@@ -73,7 +73,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ._validate import check_angle, check_bool, check_mesh
+from ._validate import check_angle, check_bool, check_mesh, index_pairs
 from .adjacency import build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
@@ -146,7 +146,7 @@ def triangle_merging_kernel(normals, degenerate, face_pairs, tri_angle, lsc, uno
     pairs, dots = _candidates(
         normals,
         np.ascontiguousarray(degenerate, dtype=np.bool_),
-        np.ascontiguousarray(face_pairs, dtype=np.int64).reshape(-1, 2),
+        index_pairs(face_pairs),
         cos_t,
         unoriented,
     )
@@ -174,7 +174,7 @@ def _candidates(normals, degenerate, face_pairs, cos_t, unoriented):
     order, so the rounding is the same.
     """
     n = face_pairs.shape[0]
-    pairs = np.empty((n, 2), dtype=np.int64)
+    pairs = np.empty((n, 2), dtype=np.int32)  # face ids < MAX_FACES
     dots = np.empty(n)
     k = 0
     for i in range(n):
@@ -196,7 +196,7 @@ def _candidates(normals, degenerate, face_pairs, cos_t, unoriented):
 @njit(cache=True)
 def _take_rows(pairs, order):
     """``pairs[order]`` (numpy's fancy indexing of rows is slower)."""
-    out = np.empty((order.shape[0], 2), dtype=np.int64)
+    out = np.empty((order.shape[0], 2), dtype=pairs.dtype)
     for i in range(order.shape[0]):
         out[i, 0] = pairs[order[i], 0]
         out[i, 1] = pairs[order[i], 1]
@@ -746,8 +746,10 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=N
     if prefetch is None:
         prefetch = PREFETCH
     m = normals.shape[0]
-    link = np.arange(0, 2 * m, 2, dtype=np.int64)
-    nxt = np.full(m, -1, dtype=np.int32)
+    # int32 links (2 * parent + parity < 2**31 since m <= MAX_FACES < 2**30):
+    # half the cache footprint of the array every step of the loop walks.
+    link = np.empty(m, dtype=np.int32)
+    nxt = np.empty(m, dtype=np.int32)
     # One 64-byte record per region, aligned to a cache line: cone axis and
     # radius (float64), then size, hull start, hull length (0: no hull),
     # hull capacity, member-list tail and three remembered rejections
@@ -756,13 +758,8 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=N
     off = (-raw.ctypes.data % 64) // 8
     rec = raw[off : off + 8 * m].reshape(m, 8)
     rf = rec[:, :4]
-    rf[:, :3] = normals
-    rf[:, 3] = 0.0
     ri = rec.view(np.int32)[:, 8:16]
-    ri[:, 0] = 1
-    ri[:, 1:4] = 0
-    ri[:, 4] = np.arange(m, dtype=np.int32)
-    ri[:, 5:8] = -1
+    _init_records(normals, link, nxt, rf, ri)
     memo = REMEMBER_REJECTIONS and m < 2**30  # 2 * root + flip must fit an int32
     pool = np.empty((max(POOL_MIN, m // 2) if use_hull else 1, 5))
     roots, flip = _lsc_kernel(
@@ -770,6 +767,26 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=N
         ri, pool
     )
     return roots, flip
+
+
+@njit(cache=True)
+def _init_records(normals, link, nxt, rf, ri):
+    """Every face its own region: links, member lists and records (one pass)."""
+    for f in range(normals.shape[0]):
+        link[f] = 2 * f
+        nxt[f] = -1
+        rf[f, 0] = normals[f, 0]
+        rf[f, 1] = normals[f, 1]
+        rf[f, 2] = normals[f, 2]
+        rf[f, 3] = 0.0
+        ri[f, 0] = 1
+        ri[f, 1] = 0
+        ri[f, 2] = 0
+        ri[f, 3] = 0
+        ri[f, 4] = f
+        ri[f, 5] = -1
+        ri[f, 6] = -1
+        ri[f, 7] = -1
 
 
 @njit(cache=True)
