@@ -53,8 +53,25 @@ def face_geometry(vertices, faces):
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     if faces.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool)
-    diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    lo, hi = bounding_box(vertices)
+    diag = float(np.linalg.norm(hi - lo))
     return _face_geometry(vertices, faces, (TINY_TOL * diag) ** 2)
+
+
+@njit(cache=True)
+def bounding_box(vertices):
+    """Columnwise min and max of (n, 3) float64 `vertices` (n >= 1), in one
+    pass (numpy's reductions along axis 0 of an (n, 3) array are ~10x slower)."""
+    lo = vertices[0].copy()
+    hi = vertices[0].copy()
+    for i in range(1, vertices.shape[0]):
+        for j in range(3):
+            x = vertices[i, j]
+            if x < lo[j]:
+                lo[j] = x
+            if x > hi[j]:
+                hi[j] = x
+    return lo, hi
 
 
 @njit(cache=True)

@@ -65,6 +65,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .geometry import bounding_box
+
 __all__ = [
     "SUFFIXES",
     "WELD_TOLERANCE",
@@ -206,9 +208,9 @@ def _weld_roots(v, tolerance):
     n = v.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    lo = v.min(axis=0)
+    lo, hi = bounding_box(np.ascontiguousarray(v, dtype=np.float64))
     if tolerance is None:
-        tol = WELD_TOLERANCE * float(np.linalg.norm(v.max(axis=0) - lo))
+        tol = WELD_TOLERANCE * float(np.linalg.norm(hi - lo))
     else:
         tol = float(tolerance)
         if not np.isfinite(tol) or tol < 0:

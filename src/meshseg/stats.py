@@ -13,7 +13,7 @@ from numba import njit
 
 from ._validate import check_mesh
 from .adjacency import build_topology
-from .geometry import face_geometry
+from .geometry import bounding_box, face_geometry
 
 __all__ = ["mesh_statistics"]
 
@@ -60,6 +60,7 @@ def mesh_statistics(vertices, faces, *, topology=None):
         topo.vertex_faces, topo.face_pairs,
     )
     n_edges = int(edges.shape[0])
+    lo, hi = bounding_box(v)
     return {
         "vertices": int(v.shape[0]),
         "triangles": int(m),
@@ -73,8 +74,8 @@ def mesh_statistics(vertices, faces, *, topology=None):
         "inconsistent_edges": int(inconsistent),
         "consistently_oriented": bool(inconsistent == 0),
         "mean_edge_length": float(length_sum / n_edges) if n_edges else 0.0,
-        "bbox_min": v.min(axis=0).tolist(),
-        "bbox_max": v.max(axis=0).tolist(),
+        "bbox_min": lo.tolist(),
+        "bbox_max": hi.tolist(),
         "surface_area": float(areas.sum()),
     }
 
