@@ -431,18 +431,20 @@ def _oriented_statistics(normals, areas, degenerate, labels, k):
             r_normal[r, 0] = sums[r, 0] / length
             r_normal[r, 1] = sums[r, 1] / length
             r_normal[r, 2] = sums[r, 2] / length
-    dev = np.full(k, -1.0)
+    # The largest angle is the angle of the smallest cosine (acos is
+    # monotone), so one acos per region instead of one per face.
+    low = np.full(k, np.inf)
     for i in range(m):
         if degenerate[i]:
             continue
         r = labels[i]
         c = normals[i, 0] * r_normal[r, 0] + normals[i, 1] * r_normal[r, 1] + normals[i, 2] * r_normal[r, 2]
-        a = math.degrees(math.acos(min(1.0, max(-1.0, c))))
-        if a > dev[r]:
-            dev[r] = a
+        if c < low[r]:
+            low[r] = c
+    dev = np.full(k, np.nan)
     for r in range(k):
-        if dev[r] < 0 or not has[r]:
-            dev[r] = np.nan
+        if has[r] and low[r] != np.inf:
+            dev[r] = math.degrees(math.acos(min(1.0, max(-1.0, low[r]))))
     return r_area, r_count, r_normal, dev
 
 

@@ -684,17 +684,19 @@ def _store_hull(pool, top, link, ri, rf, r, buf, sx, sy, sh, k):
 
 
 @njit(cache=True)
-def _merge_cones(rf, w, cl, r2):
+def _merge_cones(rf, w, cl, r2, gap):
     """Grow region w's cone to the smallest one covering it and the cone
-    (cl, r2)."""
+    (cl, r2); `gap` is the angle between their axes, or negative when not
+    yet computed."""
     cw0 = rf[w, 0]
     cw1 = rf[w, 1]
     cw2 = rf[w, 2]
     r1 = rf[w, 3]
-    cx = cw1 * cl[2] - cw2 * cl[1]
-    cy = cw2 * cl[0] - cw0 * cl[2]
-    cz = cw0 * cl[1] - cw1 * cl[0]
-    gap = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), cw0 * cl[0] + cw1 * cl[1] + cw2 * cl[2])
+    if gap < 0.0:
+        cx = cw1 * cl[2] - cw2 * cl[1]
+        cy = cw2 * cl[0] - cw0 * cl[2]
+        cz = cw0 * cl[1] - cw1 * cl[0]
+        gap = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), cw0 * cl[0] + cw1 * cl[1] + cw2 * cl[2])
     if gap + r2 <= r1:
         return
     if gap + r1 <= r2:
@@ -851,6 +853,9 @@ def _lsc_kernel(
         sb = -1.0 if flip_b else 1.0
         na = ri[ra, 0]
         nb = ri[rb, 0]
+        # The angle between the two cone axes, once the cone test computed
+        # it (the merge reuses it; -1: not computed).
+        gap = -1.0
         if na == 1 and nb == 1:
             accept = True  # the pair itself is within tri_angle
         else:
@@ -860,7 +865,8 @@ def _lsc_kernel(
             for j in range(3):
                 ca[j] = rf[ra, j]
                 cb[j] = sb * rf[rb, j]
-            if _angle(ca, cb) + rf[ra, 3] + rf[rb, 3] <= theta - margin:
+            gap = _angle(ca, cb)
+            if gap + rf[ra, 3] + rf[rb, 3] <= theta - margin:
                 accept = True
             elif not use_hull:
                 accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, unoriented) >= cos_t
@@ -1013,7 +1019,10 @@ def _lsc_kernel(
                 pool, top = _store_hull(pool, top, link, ri, rf, w, buf, sx, sy, sh, k)
         else:
             # Grow the cone to cover both (a hull tightens it instead).
-            _merge_cones(rf, w, cl, r2)
+            # The cones are those of the test (no hull tightened them), and
+            # the angle between (w, l) is that between (ra, rb) bit for bit:
+            # the cross product only changes sign.
+            _merge_cones(rf, w, cl, r2, gap)
     roots = np.empty(m, dtype=np.int64)
     flip = np.zeros(m, dtype=np.bool_)
     for f in range(m):
