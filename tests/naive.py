@@ -132,3 +132,55 @@ def region_merging(labels, faces, normals, areas, flip, unoriented, region_angle
             if x2 != y2:
                 new.add((min(x2, y2), max(x2, y2)))
         adj = new
+
+
+def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhood, unoriented):
+    """Bilateral normal filtering by its formula (docs/ALGORITHM.md, "Normal filtering").
+
+    Neighbours by comparing the vertex sets of every pair of faces, the
+    weights written as the paper writes them (``|n_i - n_j|`` as a vector
+    difference), Jacobi passes.
+    """
+    vertices = np.asarray(vertices, float)
+    faces = np.asarray(faces)
+    normals, areas, degenerate = face_geometry(vertices, faces)
+    m = len(faces)
+    centroids = vertices[faces].sum(axis=1) / 3.0
+    if iterations == 0:
+        return normals.copy()
+    if sigma_s is None:
+        pairs = adjacent_pairs(faces)
+        if len(pairs) == 0:
+            return normals.copy()
+        sigma_s = float(np.mean([np.linalg.norm(centroids[i] - centroids[j]) for i, j in pairs]))
+        if sigma_s == 0.0:
+            return normals.copy()
+    shared = 1 if neighborhood == "vertex" else 2
+    corner_sets = [set(int(x) for x in f) for f in faces]
+    nbrs = [
+        [j for j in range(m) if j != i and not degenerate[j] and len(corner_sets[i] & corner_sets[j]) >= shared]
+        for i in range(m)
+    ]
+    chord_r = 2.0 * math.sin(math.radians(sigma_r) / 2.0)
+    cur = normals.copy()
+    for _ in range(iterations):
+        nxt = cur.copy()
+        for i in range(m):
+            if degenerate[i]:
+                continue
+            total = areas[i] * cur[i]
+            for j in nbrs[i]:
+                nj = cur[j]
+                # The sign test rounds as the kernel's dot does (term by
+                # term): at 90 degrees either side is right, so both must
+                # pick the same.
+                if unoriented and cur[i, 0] * nj[0] + cur[i, 1] * nj[1] + cur[i, 2] * nj[2] < 0.0:
+                    nj = -nj
+                ws = math.exp(-float(np.sum((centroids[i] - centroids[j]) ** 2)) / (2.0 * sigma_s**2))
+                wr = math.exp(-float(np.sum((cur[i] - nj) ** 2)) / (2.0 * chord_r**2))
+                total = total + areas[j] * ws * wr * nj
+            length = float(np.linalg.norm(total))
+            if length > 0.0:
+                nxt[i] = total / length
+        cur = nxt
+    return cur

@@ -13,6 +13,7 @@ constraint, iterative region merging and boundary trimming.
 from importlib.metadata import PackageNotFoundError, version
 
 from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
+from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
 
@@ -28,6 +29,7 @@ __all__ = [
     "STAGES",
     "Segmentation",
     "__version__",
+    "filter_normals",
     "read_labels",
     "read_mesh",
     "segment",

@@ -65,6 +65,16 @@ def _order(text):
     return value
 
 
+def _iterations(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
 def _formats(text):
     out = []
     for name in text.lower().replace(" ", "").split(","):
@@ -169,6 +179,13 @@ def build_parser():
 def _add_segment_args(p):
     p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf); never modified")
     p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
+    g = p.add_argument_group("noisy input")
+    g.add_argument(
+        "--normal-smoothing", type=_iterations, default=0, metavar="K",
+        help="K iterations of bilateral normal filtering before stage 1, for noisy "
+        "meshes; the stages compare the filtered normals (default: 0, the paper's "
+        "plain face normals)",
+    )
     g = p.add_argument_group("stage 1: triangle merging (paper 3.1)")
     g.add_argument(
         "--tri-angle", type=_angle, default=20.0, metavar="DEG",
@@ -402,6 +419,7 @@ def _cmd_segment(args):
         "trim_angle": args.trim_angle,
         "trim_order": args.trim_order,
         "unoriented": args.unoriented,
+        "normal_smoothing": args.normal_smoothing,
     }
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()
@@ -613,7 +631,7 @@ def _cmd_demo(args):
     t0 = time.perf_counter()
     params = {
         "tri_angle": 20.0, "lsc": True, "region_angle": 30.0,
-        "trim_angle": 15.0, "trim_order": 3, "unoriented": False,
+        "trim_angle": 15.0, "trim_order": 3, "unoriented": False, "normal_smoothing": 0,
     }
     stages = _stages_that_run(params)
     try:

@@ -25,6 +25,7 @@ from ._validate import check_angle, check_bool, check_mesh, check_positive_int
 from .adjacency import Topology, build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
+from .normal_filter import check_iterations, filter_normals_prepared
 from .region_merging import RegionHierarchy, region_merging_kernel
 from .triangle_merging import triangle_merging_kernel
 
@@ -44,6 +45,7 @@ class _Context:
     areas: np.ndarray
     degenerate: np.ndarray
     unoriented: bool
+    seg_normals: np.ndarray  # the normals the stages compare (filtered or `normals`)
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,6 +175,7 @@ def segment(
     trim_angle=15.0,
     trim_order=3,
     unoriented=False,
+    normal_smoothing=0,
     progress=None,
 ):
     """Segment a triangle mesh into regions of similar surface normal.
@@ -205,6 +208,13 @@ def segment(
         neighbourhood of a segment-vertex.
     unoriented : bool
         Treat normals as lines (``|dot|``), for inconsistently wound input.
+    normal_smoothing : int
+        Iterations of bilateral normal filtering (`meshseg.filter_normals`
+        with its other defaults) before stage 1, >= 0; the three stages then
+        compare the filtered normals. 0 (the default) is the paper: the
+        plain face normals. For noisy input, e.g. scans or noisy CAD
+        meshes. The region statistics of the result (`region_normals`,
+        `region_max_deviation`) stay on the plain face normals.
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
@@ -246,6 +256,7 @@ def segment(
     trim_angle = check_angle(trim_angle, "trim_angle", allow_none=True)
     trim_order = check_positive_int(trim_order, "trim_order")
     unoriented = check_bool(unoriented, "unoriented")
+    normal_smoothing = check_iterations(normal_smoothing, "normal_smoothing")
     params = {
         "tri_angle": tri_angle,
         "lsc": lsc,
@@ -253,6 +264,7 @@ def segment(
         "trim_angle": trim_angle,
         "trim_order": trim_order,
         "unoriented": unoriented,
+        "normal_smoothing": normal_smoothing,
     }
     if progress is not None and not callable(progress):
         raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
@@ -264,8 +276,13 @@ def segment(
     t0 = time.perf_counter()
     normals, areas, degenerate = face_geometry(vertices, faces)
     topo = build_topology(faces, vertices.shape[0])
-    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented)
-    roots, flip = triangle_merging_kernel(normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
+    # The stages compare `seg_normals`; the result's statistics use `normals`.
+    seg_normals = normals
+    if normal_smoothing:
+        seg_normals = filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate,
+                                              normal_smoothing, unoriented)
+    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented, seg_normals)
+    roots, flip = triangle_merging_kernel(seg_normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
     labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
     del roots
     stage_labels["triangle_merging"] = labels
@@ -277,7 +294,7 @@ def segment(
         report("region_merging", None)
         t0 = time.perf_counter()
         # The hierarchy keeps stage 1's labels; `_build` hands the user copies.
-        hierarchy = region_merging_kernel(labels, topo.face_pairs, normals, areas, flip, unoriented)
+        hierarchy = region_merging_kernel(labels, topo.face_pairs, seg_normals, areas, flip, unoriented)
         del flip
         labels = hierarchy.labels_at(region_angle)
         stage_labels["region_merging"] = labels
@@ -309,7 +326,7 @@ def _trim(ctx, labels, trim_angle, trim_order):
         trim_angle,
         trim_order,
         ctx.topology,
-        (ctx.normals, ctx.areas, ctx.degenerate),
+        (ctx.seg_normals, ctx.areas, ctx.degenerate),
     )
     return relabel_first_appearance(out)
 

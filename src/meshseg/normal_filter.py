@@ -1,0 +1,303 @@
+"""Feature-preserving face-normal filtering, an optional pre-pass for noisy meshes.
+
+Bilateral normal filtering (Zheng, Fu, Au & Tai, "Bilateral Normal
+Filtering for Mesh Denoising", IEEE TVCG 17(10), 2011), without its vertex
+update: only the normals the segmentation looks at change, the vertices stay
+where they are. One iteration replaces every face normal ``n_i`` by
+
+    n_i' = normalize( sum_j  A_j * exp(-|c_i - c_j|^2 / (2 sigma_s^2)
+                                      - |n_i - n_j|^2 / (2 c_r^2)) * n_j )
+
+over ``j`` in the neighbourhood of face ``i`` (``i`` itself included),
+where ``A_j`` is the area, ``c_j`` the centroid and ``n_j`` the current
+normal of face ``j``. Neighbours on the other side of a crease differ by a
+large ``|n_i - n_j|`` and hardly count, so creases stay sharp while noise
+within a surface is averaged away.
+
+Decisions beyond the paper (docs/ALGORITHM.md, "Normal filtering"):
+
+* Neighbourhood: the faces sharing a vertex with face ``i`` (``"vertex"``,
+  the default, the paper's choice) or sharing an edge (``"edge"``). At a
+  non-manifold edge every face on it counts (as D1).
+* Jacobi iterations: every face is updated from the previous iteration's
+  normals, so the result does not depend on the order of the faces (up to
+  the rounding of the sums).
+* ``sigma_r`` is an angle in degrees. The range term uses the chord
+  ``|n_i - n_j| = 2 sin(angle / 2)``, as the paper does, and ``sigma_r``
+  becomes the chord ``c_r = 2 sin(sigma_r / 2)``: a neighbour ``sigma_r``
+  away gets the weight ``exp(-1/2)``.
+* ``sigma_s`` defaults to the mean distance between the centroids of
+  edge-adjacent faces (the paper's choice); it is a length in mesh units.
+* The face itself is always in its neighbourhood (weight ``A_i``).
+* Degenerate faces (`meshseg.geometry`) have no normal: they keep a zero
+  row and are skipped as neighbours.
+* ``unoriented``: normals are lines. The range term uses ``|n_i . n_j|``
+  and a neighbour pointing away (``n_i . n_j < 0``) is flipped before it is
+  added, so the filtered normal keeps the side of the face's own one.
+* Should the weighted sum vanish (it cannot with the face's own term unless
+  neighbours point exactly the other way), the normal is kept as it was.
+
+One iteration costs O(m * neighbourhood): each face walks the vertex stars
+of its three corners, with one ``exp`` per neighbour.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+from numba import njit
+
+from ._validate import check_angle, check_bool, check_mesh
+from .adjacency import build_topology
+from .geometry import face_geometry
+
+__all__ = ["filter_normals", "NEIGHBORHOODS"]
+
+NEIGHBORHOODS = ("vertex", "edge")
+# The defaults of `filter_normals`, which `segment(normal_smoothing=k)` uses.
+SIGMA_R = 8.0
+NEIGHBORHOOD = "edge"
+
+
+def filter_normals(
+    vertices,
+    faces,
+    *,
+    iterations=5,
+    sigma_r=SIGMA_R,
+    sigma_s=None,
+    neighborhood=NEIGHBORHOOD,
+    unoriented=False,
+):
+    """Bilateral filtering of the face normals of a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    iterations : int
+        Number of filtering passes, >= 0; 0 returns the plain face normals.
+    sigma_r : float
+        Range scale in degrees, in (0, 180): neighbours whose normals differ
+        by much more than this (a crease) hardly count.
+    sigma_s : float or None
+        Spatial scale, a length > 0 in mesh units. None: the mean distance
+        between the centroids of edge-adjacent faces.
+    neighborhood : {"vertex", "edge"}
+        Faces sharing a vertex, or sharing an edge, with each face.
+    unoriented : bool
+        Treat normals as lines (``|dot|``), for inconsistently wound input.
+
+    Returns
+    -------
+    normals : (m, 3) float64
+        Unit filtered normals; rows of degenerate faces are 0.
+
+    Raises
+    ------
+    TypeError
+        If an array has the wrong dtype or a parameter the wrong type.
+    ValueError
+        If the mesh is invalid (see `meshseg.segment`), `iterations` is
+        negative, `sigma_r` is outside (0, 180), `sigma_s` is not positive
+        or `neighborhood` is unknown.
+
+    Notes
+    -----
+    Zheng, Fu, Au & Tai, "Bilateral Normal Filtering for Mesh Denoising",
+    IEEE TVCG 17(10), 2011, the normal-filtering step only. See the module
+    notes for the choices the paper leaves open.
+
+    Examples
+    --------
+    A noisy box: the normals' typical deviation from their side drops.
+
+    >>> import numpy as np, trimesh
+    >>> box = trimesh.creation.box().subdivide().subdivide().subdivide()
+    >>> rng = np.random.default_rng(0)
+    >>> v = box.vertices + rng.normal(scale=0.01, size=box.vertices.shape)
+    >>> def spread(n):  # median angle to the true side normal, degrees
+    ...     return np.degrees(np.median(np.arccos(np.einsum("ij,ij->i", n, box.face_normals))))
+    >>> n = filter_normals(v, box.faces, iterations=5)
+    >>> bool(spread(n) < 0.7 * spread(trimesh.Trimesh(v, box.faces).face_normals))
+    True
+    """
+    vertices, faces = check_mesh(vertices, faces)
+    params = check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood)
+    unoriented = check_bool(unoriented, "unoriented")
+    normals, areas, degenerate = face_geometry(vertices, faces)
+    topo = build_topology(faces, vertices.shape[0])
+    return _filter(vertices, faces, topo, normals, areas, degenerate, *params, unoriented)
+
+
+def filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate, iterations, unoriented):
+    """`filter_normals` with its default scales, on validated input and its
+    `face_geometry` and `Topology` (what `segment` has at hand)."""
+    return _filter(vertices, faces, topo, normals, areas, degenerate, iterations, SIGMA_R, None, NEIGHBORHOOD,
+                   unoriented)
+
+
+def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood):
+    """Validated ``(iterations, sigma_r, sigma_s, neighborhood)`` of `filter_normals`."""
+    iterations = check_iterations(iterations, "iterations")
+    sigma_r = check_angle(sigma_r, "sigma_r")
+    if sigma_s is not None:
+        if isinstance(sigma_s, bool) or not isinstance(sigma_s, numbers.Real):
+            raise TypeError(f"`sigma_s` must be a real length or None, got {type(sigma_s).__name__}")
+        if not (math.isfinite(float(sigma_s)) and float(sigma_s) > 0.0):
+            raise ValueError(f"`sigma_s` must be a finite length > 0, got {sigma_s!r}")
+        sigma_s = float(sigma_s)
+    if not isinstance(neighborhood, str):
+        raise TypeError(f"`neighborhood` must be one of {NEIGHBORHOODS}, got {type(neighborhood).__name__}")
+    if neighborhood not in NEIGHBORHOODS:
+        raise ValueError(f"`neighborhood` must be one of {NEIGHBORHOODS}, got {neighborhood!r}")
+    return iterations, sigma_r, sigma_s, neighborhood
+
+
+def check_iterations(value, name):
+    """Return `value` as a Python int >= 0."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"`{name}` must be an integer number of iterations, got {type(value).__name__}")
+    if int(value) < 0:
+        raise ValueError(f"`{name}` must be >= 0, got {value!r}")
+    return int(value)
+
+
+def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma_r, sigma_s, neighborhood,
+            unoriented):
+    """`filter_normals` on validated input with its geometry and topology."""
+    if iterations == 0:
+        return normals.copy()
+    centroids = _centroids(vertices, faces)
+    if sigma_s is None:
+        sigma_s = _mean_pair_distance(centroids, topo.face_pairs)
+        if not sigma_s > 0.0:
+            # No adjacent faces (or all coincident): only the face itself counts.
+            return normals.copy()
+    chord_r = 2.0 * math.sin(math.radians(sigma_r) / 2.0)
+    return _bilateral_kernel(
+        centroids,
+        normals,
+        areas,
+        degenerate,
+        faces,
+        topo.vertex_face_offsets,
+        topo.vertex_faces,
+        iterations,
+        1.0 / (2.0 * sigma_s * sigma_s),
+        1.0 / (2.0 * chord_r * chord_r),
+        neighborhood == "edge",
+        unoriented,
+    )
+
+
+@njit(cache=True)
+def _centroids(vertices, faces):
+    m = faces.shape[0]
+    out = np.empty((m, 3))
+    for i in range(m):
+        for k in range(3):
+            out[i, k] = (vertices[faces[i, 0], k] + vertices[faces[i, 1], k] + vertices[faces[i, 2], k]) / 3.0
+    return out
+
+
+@njit(cache=True)
+def _mean_pair_distance(centroids, pairs):
+    p = pairs.shape[0]
+    if p == 0:
+        return 0.0
+    total = 0.0
+    for i in range(p):
+        a = pairs[i, 0]
+        b = pairs[i, 1]
+        d0 = centroids[a, 0] - centroids[b, 0]
+        d1 = centroids[a, 1] - centroids[b, 1]
+        d2 = centroids[a, 2] - centroids[b, 2]
+        total += math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return total / p
+
+
+@njit(cache=True)
+def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_faces, iterations, inv_s, inv_r,
+                      edge_only, unoriented):
+    """`iterations` Jacobi passes of the bilateral normal filter.
+
+    A face's neighbours are found through the vertex stars of its corners;
+    `stamp` marks the faces already seen for the current face and pass
+    (``base + 2 f``: counted, ``base + 2 f + 1``: added, ``base`` growing
+    with the pass), `count` how many of its corners each shares with it (2
+    or 3 for an edge neighbour).
+    """
+    m = normals.shape[0]
+    cur = normals.copy()
+    nxt = np.zeros((m, 3))
+    stamp = np.full(m, -1, dtype=np.int64)
+    count = np.zeros(m, dtype=np.int64)
+    for it in range(iterations):
+        base = 2 * m * it
+        for f in range(m):
+            if degenerate[f]:
+                continue
+            seen = base + 2 * f
+            n0 = cur[f, 0]
+            n1 = cur[f, 1]
+            n2 = cur[f, 2]
+            c0 = centroids[f, 0]
+            c1 = centroids[f, 1]
+            c2 = centroids[f, 2]
+            if edge_only:
+                for k in range(3):
+                    v = faces[f, k]
+                    for j in range(v_off[v], v_off[v + 1]):
+                        g = v_faces[j]
+                        if stamp[g] != seen:
+                            stamp[g] = seen
+                            count[g] = 1
+                        else:
+                            count[g] += 1
+            # The face itself: spatial and range weights 1.
+            a = areas[f]
+            s0 = a * n0
+            s1 = a * n1
+            s2 = a * n2
+            for k in range(3):
+                v = faces[f, k]
+                for j in range(v_off[v], v_off[v + 1]):
+                    g = v_faces[j]
+                    if g == f or stamp[g] == seen + 1:
+                        continue
+                    if edge_only and count[g] < 2:
+                        continue
+                    stamp[g] = seen + 1
+                    if degenerate[g]:
+                        continue
+                    g0 = cur[g, 0]
+                    g1 = cur[g, 1]
+                    g2 = cur[g, 2]
+                    d = n0 * g0 + n1 * g1 + n2 * g2
+                    sign = 1.0
+                    if unoriented and d < 0.0:
+                        d = -d
+                        sign = -1.0
+                    chord2 = max(0.0, 2.0 - 2.0 * d)
+                    e0 = c0 - centroids[g, 0]
+                    e1 = c1 - centroids[g, 1]
+                    e2 = c2 - centroids[g, 2]
+                    dist2 = e0 * e0 + e1 * e1 + e2 * e2
+                    w = sign * areas[g] * math.exp(-(dist2 * inv_s + chord2 * inv_r))
+                    s0 += w * g0
+                    s1 += w * g1
+                    s2 += w * g2
+            length = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+            if length > 0.0 and math.isfinite(length):
+                nxt[f, 0] = s0 / length
+                nxt[f, 1] = s1 / length
+                nxt[f, 2] = s2 / length
+            else:
+                nxt[f, 0] = n0
+                nxt[f, 1] = n1
+                nxt[f, 2] = n2
+        cur, nxt = nxt, cur
+    return cur
