@@ -550,7 +550,9 @@ def section_noisy(args, log, tally):
             for seed in seeds if x > 0 else range(1):
                 vn = add_noise(v, f, x, seed)
                 s, sec = run_meshseg(vn, f, lsc=False)
-                results = [("meshseg LSC off", s.labels, sec)] + list(baselines(vn, f))
+                results = [("meshseg LSC off", s.labels, sec)]
+                s, sec = run_meshseg(vn, f, **NOISY_CAD)
+                results += [(NOISY_CAD_LABEL, s.labels, sec)] + list(baselines(vn, f))
                 results += list(oracle(vn, f, n_truth))
                 for label, lab, sec in results:
                     e = score(vn, f, lab, [sharp])
@@ -566,7 +568,7 @@ def section_noisy(args, log, tally):
                 ok = ""
                 if label.startswith("meshseg") and x in (5.0, 10.0):
                     ok = "yes" if (cnt_err <= 0.10 and ri.max() <= 0.01) else "**no**"
-                    summary.append((name, x, n_truth, n.mean(), cnt_err, ri.mean(), ri.max(), ok))
+                    summary.append((name, x, label, n_truth, n.mean(), cnt_err, ri.mean(), ri.max(), ok))
                 rng = f"{n.mean():.1f}" + (f" ({int(n.min())}-{int(n.max())})" if len(n) > 1 else "")
                 rows.append([name, len(f), f"{x:g}", len(es), label, n_truth, rng, f"{100 * cnt_err:.1f}%",
                              *metric_cells(mean), pct(ri.max()), f"{np.mean([e['seconds'] for e in es]):.3f}", ok])
@@ -583,7 +585,8 @@ def section_noisy(args, log, tally):
         "label). Then isotropic Gaussian noise per coordinate with "
         "sigma = X % of the remeshed mean edge length; "
         f"{len(seeds)} seed(s) (X = 0 is deterministic: 1 run). meshseg with LSC off and otherwise "
-        "default parameters, against the carried-over `.sharp.seg`. Truth regions = distinct "
+        "default parameters, and with the README's noisy-CAD setting "
+        f"(`{NOISY_CAD_TEXT}`: bilateral normal filtering first), against the carried-over `.sharp.seg`. Truth regions = distinct "
         "`.sharp.seg` labels that survived the remesh. Measures are means over seeds. "
         "Target at X = 5 and 10: region count within 10 % and RI error <= 1 % "
         "(checked on the mean count and the worst seed's RI error).",
@@ -612,7 +615,8 @@ def section_icosahedron(args, log, tally):
             e = score(v, f, s.labels, [truth])
             tally.add(f"icosahedron X = {x:g}", "meshseg (default)", e, 20)
             per["meshseg"].append((counts, ris, e, sec))
-            for label, lab, bsec in [*baselines(v, f), *oracle(v, f, 20)]:
+            tuned, tsec = run_meshseg(v, f, **NOISY_CAD)
+            for label, lab, bsec in [(NOISY_CAD_LABEL, tuned.labels, tsec), *baselines(v, f), *oracle(v, f, 20)]:
                 be = score(v, f, lab, [truth])
                 tally.add(f"icosahedron X = {x:g}", label, be, 20)
                 base.setdefault(label, []).append((be, bsec))
@@ -642,7 +646,9 @@ def section_icosahedron(args, log, tally):
         "`trimesh.creation.icosahedron()` subdivided 4 times with `trimesh.remesh.subdivide` (flat, "
         "not projected: 5,120 triangles, 20 true planar faces). Gaussian vertex noise per coordinate, "
         "sigma = X % of the mean edge length; X = 0 is one run. meshseg with default parameters "
-        "(LSC on). The measures score the final labels against the 20 true faces. The paper "
+        "(LSC on), and the README's noisy-CAD setting "
+        f"(`{NOISY_CAD_TEXT}`) as a row of its own. The measures score the final labels against the "
+        "20 true faces. The paper "
         "(Kim, Yun & Lee 2002) gives stage counts for X = 10 only: 1,256 after triangle merging, "
         "54 after region merging, 22 after boundary trimming.",
         peers_note(),
@@ -806,6 +812,7 @@ def main(argv=None):
     box = trimesh.creation.box()
     for lsc in (True, False):
         meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), lsc=lsc)
+    meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), **NOISY_CAD)
     log("warm-up done")
 
     if not cgal_built():
@@ -827,6 +834,10 @@ def main(argv=None):
 
 # The README's documented setting for clean CAD tessellations (stage 1 alone).
 CLEAN_CAD = dict(region_angle=None, trim_angle=None)
+# The README's documented setting for noisy CAD meshes (normal filtering first).
+NOISY_CAD = dict(lsc=False, tri_angle=25.0, normal_smoothing=5)
+NOISY_CAD_TEXT = "lsc=False, tri_angle=25, normal_smoothing=5"
+NOISY_CAD_LABEL = "meshseg noisy-CAD setting"
 
 
 def targets_block(args, noisy_summary):
@@ -842,7 +853,8 @@ def targets_block(args, noisy_summary):
         "Clean parts: default parameters, and the README's setting for clean CAD tessellations "
         "(stage 1 alone: `region_angle=None, trim_angle=None`); met when either meets the target. "
         "MFCAD is checked in both modes (LSC off against `.sharp.seg`, LSC on against `.patch.seg`). "
-        "Noisy parts: default parameters with LSC off.",
+        "Noisy parts: default parameters with LSC off, and the README's setting for noisy CAD meshes "
+        f"(`{NOISY_CAD_TEXT}`); met when either meets the target.",
         "",
     ]
     rows = []
@@ -871,11 +883,23 @@ def targets_block(args, noisy_summary):
                 met = met or ok
                 cells.append(f"{n} vs {len(np.unique(ref))} regions, RI error {pct(ri)}" + (" (met)" if ok else ""))
             rows.append([name, f"clean, {label}: {goal}", *cells, "yes" if met else "**no**"])
-    for name, x, n_truth, n_mean, cnt_err, ri_mean, ri_max, ok in noisy_summary:
-        rows.append([name, f"noisy X={x:g}: count within 10%, RI error <= 1%",
-                     f"{n_mean:.1f} vs {n_truth} regions ({100 * cnt_err:.1f}%), RI error mean {pct(ri_mean)}, "
-                     f"max {pct(ri_max)}", "", ok])
-    lines.append(table(["model", "target", "defaults", "clean-CAD setting (stage 1 alone)", "met"], rows))
+    noisy = {}
+    for name, x, label, n_truth, n_mean, cnt_err, ri_mean, ri_max, ok in noisy_summary:
+        cell = (f"{n_mean:.1f} vs {n_truth} regions ({100 * cnt_err:.1f}%), RI error mean {pct(ri_mean)}, "
+                f"max {pct(ri_max)}" + (" (met)" if ok == "yes" else ""))
+        noisy.setdefault((name, x), {})[label] = (cell, ok == "yes")
+    for (name, x), cells in noisy.items():
+        plain, tuned = cells["meshseg LSC off"], cells[NOISY_CAD_LABEL]
+        rows.append([name, f"noisy X={x:g}: count within 10%, RI error <= 1%", plain[0], tuned[0],
+                     "yes" if plain[1] or tuned[1] else "**no**"])
+    met = sum(r[-1] == "yes" for r in rows if r[1].startswith("noisy"))
+    n_noisy = sum(r[1].startswith("noisy") for r in rows)
+    alone = sum(c[NOISY_CAD_LABEL][1] for c in noisy.values())
+    plain_met = sum(c["meshseg LSC off"][1] for c in noisy.values())
+    lines.append(table(["model", "target", "defaults", "documented setting (clean: stage 1 alone; noisy: "
+                        f"`{NOISY_CAD_TEXT}`)", "met"], rows))
+    lines += ["", f"Noisy targets met: {met} of {n_noisy} (defaults with LSC off: {plain_met}; "
+              f"noisy-CAD setting: {alone})."]
     return "\n".join(lines)
 
 

@@ -177,6 +177,14 @@ def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma
             # No adjacent faces (or all coincident): only the face itself counts.
             return normals.copy()
     chord_r = 2.0 * math.sin(math.radians(sigma_r) / 2.0)
+    inv_s = 1.0 / (2.0 * sigma_s * sigma_s)
+    inv_r = 1.0 / (2.0 * chord_r * chord_r)
+    if neighborhood == "edge":
+        # About three neighbours a face: their lists and spatial weights are
+        # cheaper to keep (56 bytes a face) than to find again every pass.
+        off, nbr, w_space = _edge_neighbours(topo.face_pairs, degenerate, centroids, areas, inv_s)
+        return _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r,
+                                       unoriented)
     return _bilateral_kernel(
         centroids,
         normals,
@@ -186,11 +194,91 @@ def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma
         topo.vertex_face_offsets,
         topo.vertex_faces,
         iterations,
-        1.0 / (2.0 * sigma_s * sigma_s),
-        1.0 / (2.0 * chord_r * chord_r),
-        neighborhood == "edge",
+        inv_s,
+        inv_r,
+        False,
         unoriented,
     )
+
+
+@njit(cache=True)
+def _edge_neighbours(pairs, degenerate, centroids, areas, inv_s):
+    """CSR lists of the non-degenerate edge neighbours of every face, with
+    ``A_j * exp(-|c_i - c_j|^2 * inv_s)``; a face's list is ascending."""
+    m = degenerate.shape[0]
+    off = np.zeros(m + 1, dtype=np.int64)
+    for i in range(pairs.shape[0]):
+        a = pairs[i, 0]
+        b = pairs[i, 1]
+        if not (degenerate[a] or degenerate[b]):
+            off[a + 1] += 1
+            off[b + 1] += 1
+    for f in range(m):
+        off[f + 1] += off[f]
+    fill = off[:-1].copy()
+    nbr = np.empty(off[m], dtype=np.int64)
+    w_space = np.empty(off[m])
+    # Pairs are sorted by (a, b), so every list fills in ascending order.
+    for i in range(pairs.shape[0]):
+        a = pairs[i, 0]
+        b = pairs[i, 1]
+        if degenerate[a] or degenerate[b]:
+            continue
+        e0 = centroids[a, 0] - centroids[b, 0]
+        e1 = centroids[a, 1] - centroids[b, 1]
+        e2 = centroids[a, 2] - centroids[b, 2]
+        g = math.exp(-(e0 * e0 + e1 * e1 + e2 * e2) * inv_s)
+        nbr[fill[a]] = b
+        w_space[fill[a]] = areas[b] * g
+        fill[a] += 1
+        nbr[fill[b]] = a
+        w_space[fill[b]] = areas[a] * g
+        fill[b] += 1
+    return off, nbr, w_space
+
+
+@njit(cache=True)
+def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r, unoriented):
+    """`_bilateral_kernel` over precomputed neighbour lists and spatial weights."""
+    m = normals.shape[0]
+    cur = normals.copy()
+    nxt = np.zeros((m, 3))
+    for _ in range(iterations):
+        for f in range(m):
+            if degenerate[f]:
+                continue
+            n0 = cur[f, 0]
+            n1 = cur[f, 1]
+            n2 = cur[f, 2]
+            a = areas[f]
+            s0 = a * n0
+            s1 = a * n1
+            s2 = a * n2
+            for j in range(off[f], off[f + 1]):
+                g = nbr[j]
+                g0 = cur[g, 0]
+                g1 = cur[g, 1]
+                g2 = cur[g, 2]
+                d = n0 * g0 + n1 * g1 + n2 * g2
+                sign = 1.0
+                if unoriented and d < 0.0:
+                    d = -d
+                    sign = -1.0
+                w = sign * w_space[j] * math.exp(-max(0.0, 2.0 - 2.0 * d) * inv_r)
+                s0 += w * g0
+                s1 += w * g1
+                s2 += w * g2
+            length = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+            if length > 0.0 and math.isfinite(length):
+                nxt[f, 0] = s0 / length
+                nxt[f, 1] = s1 / length
+                nxt[f, 2] = s2 / length
+            else:
+                nxt[f, 0] = n0
+                nxt[f, 1] = n1
+                nxt[f, 2] = n2
+        cur, nxt = nxt, cur
+    return cur
 
 
 @njit(cache=True)
