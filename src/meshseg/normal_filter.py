@@ -14,21 +14,21 @@ normal of face ``j``. Neighbours on the other side of a crease differ by a
 large ``|n_i - n_j|`` and hardly count, so creases stay sharp while noise
 within a surface is averaged away.
 
-Decisions beyond the paper (docs/ALGORITHM.md, "Normal filtering"):
+Decisions beyond the paper (docs/ALGORITHM.md, "Optional pre-pass", NF1-NF7):
 
-* Neighbourhood: the faces sharing a vertex with face ``i`` (``"vertex"``,
-  the default, the paper's choice) or sharing an edge (``"edge"``). At a
-  non-manifold edge every face on it counts (as D1).
+* Neighbourhood: the faces sharing an edge with face ``i`` (``"edge"``,
+  the default) or sharing a vertex (``"vertex"``, the paper's choice).
+  At a non-manifold edge every face on it counts (as D1). The face itself
+  is always in its neighbourhood (weight ``A_i``).
 * Jacobi iterations: every face is updated from the previous iteration's
   normals, so the result does not depend on the order of the faces (up to
   the rounding of the sums).
-* ``sigma_r`` is an angle in degrees. The range term uses the chord
-  ``|n_i - n_j| = 2 sin(angle / 2)``, as the paper does, and ``sigma_r``
-  becomes the chord ``c_r = 2 sin(sigma_r / 2)``: a neighbour ``sigma_r``
-  away gets the weight ``exp(-1/2)``.
+* ``sigma_r`` is an angle in degrees (default 8). The range term uses the
+  chord ``|n_i - n_j| = 2 sin(angle / 2)``, as the paper does, and
+  ``sigma_r`` becomes the chord ``c_r = 2 sin(sigma_r / 2)``: a neighbour
+  ``sigma_r`` away gets the weight ``exp(-1/2)``.
 * ``sigma_s`` defaults to the mean distance between the centroids of
   edge-adjacent faces (the paper's choice); it is a length in mesh units.
-* The face itself is always in its neighbourhood (weight ``A_i``).
 * Degenerate faces (`meshseg.geometry`) have no normal: they keep a zero
   row and are skipped as neighbours.
 * ``unoriented``: normals are lines. The range term uses ``|n_i . n_j|``
@@ -37,8 +37,15 @@ Decisions beyond the paper (docs/ALGORITHM.md, "Normal filtering"):
 * Should the weighted sum vanish (it cannot with the face's own term unless
   neighbours point exactly the other way), the normal is kept as it was.
 
-One iteration costs O(m * neighbourhood): each face walks the vertex stars
-of its three corners, with one ``exp`` per neighbour.
+The defaults were chosen on the remeshed noisy CAD parts of
+``benchmarks/quality.py``: a small ``sigma_r`` keeps 45-degree chamfers
+apart, but also keeps noise beyond about ``2 sigma_r`` (it looks like a
+feature), so the filter removes most of the noise, not all of it.
+
+Cost: O(m * neighbourhood) a pass. The edge neighbourhood keeps its
+neighbour lists and spatial weights (56 bytes a face) and needs one ``exp``
+per neighbour and pass; the vertex neighbourhood walks the vertex stars of
+the three corners every pass.
 """
 
 from __future__ import annotations
@@ -81,12 +88,12 @@ def filter_normals(
         Number of filtering passes, >= 0; 0 returns the plain face normals.
     sigma_r : float
         Range scale in degrees, in (0, 180): neighbours whose normals differ
-        by much more than this (a crease) hardly count.
+        by much more than this (a crease, or strong noise) hardly count.
     sigma_s : float or None
         Spatial scale, a length > 0 in mesh units. None: the mean distance
         between the centroids of edge-adjacent faces.
-    neighborhood : {"vertex", "edge"}
-        Faces sharing a vertex, or sharing an edge, with each face.
+    neighborhood : {"edge", "vertex"}
+        The faces sharing an edge, or a vertex, with each face.
     unoriented : bool
         Treat normals as lines (``|dot|``), for inconsistently wound input.
 

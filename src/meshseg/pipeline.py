@@ -64,7 +64,8 @@ class Segmentation:
         ``"region_merging"``, ``"boundary_trimming"``.
     stage_region_counts : Mapping[str, int]
     stage_seconds : Mapping[str, float]
-        Wall time of each stage; stage 1 includes normals and adjacency.
+        Wall time of each stage; stage 1 includes normals, adjacency and
+        the normal filtering of `normal_smoothing`.
     region_areas : (k,) float64
     region_face_counts : (k,) int64
     region_normals : (k, 3) float64
@@ -212,8 +213,8 @@ def segment(
         Iterations of bilateral normal filtering (`meshseg.filter_normals`
         with its other defaults) before stage 1, >= 0; the three stages then
         compare the filtered normals. 0 (the default) is the paper: the
-        plain face normals. For noisy input, e.g. scans or noisy CAD
-        meshes. The region statistics of the result (`region_normals`,
+        plain face normals. For noisy input (the README's noisy-CAD setting
+        uses 5). The region statistics of the result (`region_normals`,
         `region_max_deviation`) stay on the plain face normals.
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
