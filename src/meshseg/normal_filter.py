@@ -203,7 +203,6 @@ def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma
         iterations,
         inv_s,
         inv_r,
-        False,
         unoriented,
     )
 
@@ -316,42 +315,30 @@ def _mean_pair_distance(centroids, pairs):
 
 @njit(cache=True)
 def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_faces, iterations, inv_s, inv_r,
-                      edge_only, unoriented):
-    """`iterations` Jacobi passes of the bilateral normal filter.
+                      unoriented):
+    """`iterations` Jacobi passes of the bilateral normal filter over the
+    vertex neighbourhood.
 
     A face's neighbours are found through the vertex stars of its corners;
-    `stamp` marks the faces already seen for the current face and pass
-    (``base + 2 f``: counted, ``base + 2 f + 1``: added, ``base`` growing
-    with the pass), `count` how many of its corners each shares with it (2
-    or 3 for an edge neighbour).
+    ``stamp[g] == base + f`` marks face ``g`` as already added for face
+    ``f`` in this pass (``base`` grows with the pass, so nothing is reset).
     """
     m = normals.shape[0]
     cur = normals.copy()
     nxt = np.zeros((m, 3))
     stamp = np.full(m, -1, dtype=np.int64)
-    count = np.zeros(m, dtype=np.int64)
     for it in range(iterations):
-        base = 2 * m * it
+        base = m * it
         for f in range(m):
             if degenerate[f]:
                 continue
-            seen = base + 2 * f
+            seen = base + f
             n0 = cur[f, 0]
             n1 = cur[f, 1]
             n2 = cur[f, 2]
             c0 = centroids[f, 0]
             c1 = centroids[f, 1]
             c2 = centroids[f, 2]
-            if edge_only:
-                for k in range(3):
-                    v = faces[f, k]
-                    for j in range(v_off[v], v_off[v + 1]):
-                        g = v_faces[j]
-                        if stamp[g] != seen:
-                            stamp[g] = seen
-                            count[g] = 1
-                        else:
-                            count[g] += 1
             # The face itself: spatial and range weights 1.
             a = areas[f]
             s0 = a * n0
@@ -361,11 +348,9 @@ def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_fac
                 v = faces[f, k]
                 for j in range(v_off[v], v_off[v + 1]):
                     g = v_faces[j]
-                    if g == f or stamp[g] == seen + 1:
+                    if g == f or stamp[g] == seen:
                         continue
-                    if edge_only and count[g] < 2:
-                        continue
-                    stamp[g] = seen + 1
+                    stamp[g] = seen
                     if degenerate[g]:
                         continue
                     g0 = cur[g, 0]
