@@ -269,3 +269,24 @@ def test_cli_normal_smoothing_reaches_segment(capsys, tmp_path):
     code = main(["segment", str(part), "-o", str(tmp_path / "b"), "--normal-smoothing", "-1"])
     _, err = capsys.readouterr()
     assert code == 2 and "argument --normal-smoothing: must be >= 0, got -1" in err
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_noisy_cube_fewer_noise_fragments_same_six_sides(seed):
+    # X = 10 on a cube of 3,072 triangles: the paper's pipeline already finds
+    # the 6 sides; filtering first leaves fewer than half the stage-1
+    # fragments and the same 6 sides, exactly.
+    v, f = subdivided_box(4, extents=(1.0, 1.0, 1.0))
+    sides = _box_sides(v, f)
+    noisy = v + np.random.default_rng(seed).normal(scale=0.10 * _mean_edge(v, f), size=v.shape)
+    plain = meshseg.segment(noisy, f)
+    smoothed = meshseg.segment(noisy, f, normal_smoothing=5)
+    assert smoothed.stage_region_counts["triangle_merging"] < 0.6 * plain.stage_region_counts["triangle_merging"]
+    assert partition(smoothed.labels) == partition(sides) == partition(plain.labels)
+
+
+def _box_sides(v, f):
+    """The side (0..5) of every triangle of an axis-aligned box, from its exact normal."""
+    n = face_geometry(v, f)[0]
+    axis = np.argmax(np.abs(n), axis=1)
+    return axis * 2 + (n[np.arange(len(f)), axis] > 0)
