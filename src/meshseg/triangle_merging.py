@@ -368,12 +368,12 @@ def _dot(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True)
-def _angle(a, b):
+def _angle(a0, a1, a2, b0, b1, b2):
     """Accurate angle between unit vectors a and b (atan2 of |a x b|, a.b)."""
-    cx = a[1] * b[2] - a[2] * b[1]
-    cy = a[2] * b[0] - a[0] * b[2]
-    cz = a[0] * b[1] - a[1] * b[0]
-    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+    cx = a1 * b2 - a2 * b1
+    cy = a2 * b0 - a0 * b2
+    cz = a0 * b1 - a1 * b0
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), a0 * b0 + a1 * b1 + a2 * b2)
 
 
 @intrinsic
@@ -490,6 +490,26 @@ def _members(normals, link, nxt, r, sign, unoriented, out, n0):
 
 
 @njit(cache=True)
+def _side_members(normals, link, nxt, r, sign, unoriented, out, side):
+    """`_members` into ``out[side]`` (the kernel keeps both sides' points in
+    one array); returns the count."""
+    n = 0
+    f = r
+    while f >= 0:
+        s = sign
+        if unoriented:
+            _, pf = _root(link, f)
+            if pf:
+                s = -s
+        out[side, n, 0] = s * normals[f, 0]
+        out[side, n, 1] = s * normals[f, 1]
+        out[side, n, 2] = s * normals[f, 2]
+        n += 1
+        f = nxt[f]
+    return n
+
+
+@njit(cache=True)
 def _pops(xs, ys, o, a, b):
     """Whether the chain o -> a -> b drops a: a right turn, or a on the way.
 
@@ -513,48 +533,65 @@ def _pops(xs, ys, o, a, b):
 
 
 @njit(cache=True)
-def _basis(c):
+def _basis(c0, c1, c2):
     """An orthonormal basis (u, w) of the plane orthogonal to unit vector c."""
-    if abs(c[0]) < 0.6:
+    if abs(c0) < 0.6:
         t0, t1, t2 = 1.0, 0.0, 0.0
     else:
         t0, t1, t2 = 0.0, 1.0, 0.0
-    d = t0 * c[0] + t1 * c[1] + t2 * c[2]
-    u0, u1, u2 = t0 - d * c[0], t1 - d * c[1], t2 - d * c[2]
+    d = t0 * c0 + t1 * c1 + t2 * c2
+    u0, u1, u2 = t0 - d * c0, t1 - d * c1, t2 - d * c2
     nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
-    w0 = c[1] * u2 - c[2] * u1
-    w1 = c[2] * u0 - c[0] * u2
-    w2 = c[0] * u1 - c[1] * u0
+    w0 = c1 * u2 - c2 * u1
+    w1 = c2 * u0 - c0 * u2
+    w2 = c0 * u1 - c1 * u0
     return u0, u1, u2, w0, w1, w2
 
 
+# Point sets longer than this are sorted by np.argsort, shorter ones by
+# insertion. The two sorts and the chain are separate kernels so that the
+# common case never passes an array to a function that calls into a library:
+# numba cannot prune the reference counting of array arguments around such
+# a call, and an atomic increment and decrement per argument per call cost
+# more than sorting a few dozen points.
+SORT_SMALL = 24
+
+
 @njit(cache=True)
-def _chain(xs, ys, n, order, hull):
-    """Andrew's monotone chain on points (xs, ys)[:n]; hull indices -> `hull`.
+def _sort_long(xs, ys, n, order):
+    """``order[:n]``: the points sorted by (x, y) (mergesort, then ties in x by y)."""
+    order[:n] = np.argsort(xs[:n], kind="mergesort")
+    for i in range(1, n):  # ties in x by y (rare)
+        j = i
+        oi = order[i]
+        while j > 0 and xs[order[j - 1]] == xs[oi] and ys[order[j - 1]] > ys[oi]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = oi
+
+
+@njit(cache=True)
+def _sort_short(xs, ys, n, order):
+    """``order[:n]``: the points sorted by (x, y) (insertion sort)."""
+    for i in range(n):
+        j = i
+        while j > 0 and (
+            xs[order[j - 1]] > xs[i] or (xs[order[j - 1]] == xs[i] and ys[order[j - 1]] > ys[i])
+        ):
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
+
+
+@njit(cache=True)
+def _monotone_chain(xs, ys, n, order, hull):
+    """Andrew's monotone chain on points (xs, ys)[:n], sorted by (x, y) in
+    ``order[:n]``; hull indices -> `hull`.
 
     Returns the number of hull vertices (counter-clockwise); see `_pops` for
-    which points are dropped. `order` (n) and `hull` (2n + 1) are scratch
-    space.
+    which points are dropped. `hull` (2n + 1) is scratch space.
     """
-    if n > 24:
-        order[:n] = np.argsort(xs[:n], kind="mergesort")
-        for i in range(1, n):  # ties in x by y (rare)
-            j = i
-            oi = order[i]
-            while j > 0 and xs[order[j - 1]] == xs[oi] and ys[order[j - 1]] > ys[oi]:
-                order[j] = order[j - 1]
-                j -= 1
-            order[j] = oi
-    else:
-        for i in range(n):
-            j = i
-            while j > 0 and (
-                xs[order[j - 1]] > xs[i] or (xs[order[j - 1]] == xs[i] and ys[order[j - 1]] > ys[i])
-            ):
-                order[j] = order[j - 1]
-                j -= 1
-            order[j] = i
     k = 0
     for ii in range(n):
         i = order[ii]
@@ -606,7 +643,7 @@ def _set_basis(normals, r, bas):
     bas[0] = normals[r, 0]
     bas[1] = normals[r, 1]
     bas[2] = normals[r, 2]
-    u0, u1, u2, w0, w1, w2 = _basis(normals[r])
+    u0, u1, u2, w0, w1, w2 = _basis(normals[r, 0], normals[r, 1], normals[r, 2])
     bas[3] = u0
     bas[4] = u1
     bas[5] = u2
@@ -616,34 +653,43 @@ def _set_basis(normals, r, bas):
 
 
 @njit(cache=True)
-def _store_hull(pool, top, link, ri, rf, r, buf, sx, sy, sh, k):
-    """Make ``buf[sh[:k]]`` region r's hull, and its cone the tight one.
+def _grown_pool(pool, link, ri, need):
+    """The live hulls compacted into a new pool with at least `need` free
+    rows at its top (its size doubled until they are at most half of it);
+    returns the pool and its top."""
+    m = link.shape[0]
+    live = 0
+    for x in range(m):
+        if (link[x] >> 1) == x and ri[x, 2] > 0:
+            live += ri[x, 3]
+    newcap = pool.shape[0]
+    while live + need > newcap // 2:
+        newcap *= 2
+    npool = np.empty((newcap, 5))
+    t2 = 0
+    for x in range(m):
+        if (link[x] >> 1) == x and ri[x, 2] > 0:
+            s = ri[x, 1]
+            for i in range(ri[x, 2]):
+                for j in range(5):
+                    npool[t2 + i, j] = pool[s + i, j]
+            ri[x, 1] = t2
+            t2 += ri[x, 3]
+    return npool, t2
 
-    Returns the pool (reallocated when full) and its new top.
+
+@njit(cache=True)
+def _store_hull(pool, top, ri, rf, r, buf, sx, sy, sh, k):
+    """Make ``buf[sh[:k]]`` region r's hull, and its cone's axis the mean of
+    the hull vertices.
+
+    The pool must have room (r's slot holds k rows, or ``2 * k`` rows are
+    free at `top`). Returns the new top and the largest squared chord from
+    the axis to a hull vertex; the caller sets the cone's radius from it
+    (``asin`` is a library call, and numba cannot prune the reference
+    counting of array arguments around one).
     """
     if k > ri[r, 3]:
-        if top + 2 * k > pool.shape[0]:
-            # Compact the live hulls; grow the pool if still short.
-            m = link.shape[0]
-            live = 0
-            for x in range(m):
-                if (link[x] >> 1) == x and x != r and ri[x, 2] > 0:
-                    live += ri[x, 3]
-            newcap = pool.shape[0]
-            while live + 2 * k > newcap // 2:
-                newcap *= 2
-            npool = np.empty((newcap, 5))
-            t2 = 0
-            for x in range(m):
-                if (link[x] >> 1) == x and x != r and ri[x, 2] > 0:
-                    s = ri[x, 1]
-                    for i in range(ri[x, 2]):
-                        for j in range(5):
-                            npool[t2 + i, j] = pool[s + i, j]
-                    ri[x, 1] = t2
-                    t2 += ri[x, 3]
-            pool = npool
-            top = t2
         ri[r, 1] = top
         ri[r, 3] = 2 * k
         top += 2 * k
@@ -679,51 +725,47 @@ def _store_hull(pool, top, link, ri, rf, r, buf, sx, sy, sh, k):
     rf[r, 0] = m0
     rf[r, 1] = m1
     rf[r, 2] = m2
-    rf[r, 3] = 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(chord))) + 1e-12
-    return pool, top
+    return top, chord
 
 
 @njit(cache=True)
-def _merge_cones(rf, w, cl, r2, gap):
-    """Grow region w's cone to the smallest one covering it and the cone
-    (cl, r2); `gap` is the angle between their axes, or negative when not
+def _chord_radius(chord):
+    """The cone radius of `_store_hull`'s largest squared chord (with slack)."""
+    return 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(chord))) + 1e-12
+
+
+@njit(cache=True)
+def _merged_cone(cw0, cw1, cw2, r1, c0, c1, c2, r2, gap):
+    """The smallest cone covering the cones (cw, r1) and (c, r2): its axis
+    and radius. `gap` is the angle between the axes, or negative when not
     yet computed."""
-    cw0 = rf[w, 0]
-    cw1 = rf[w, 1]
-    cw2 = rf[w, 2]
-    r1 = rf[w, 3]
     if gap < 0.0:
-        cx = cw1 * cl[2] - cw2 * cl[1]
-        cy = cw2 * cl[0] - cw0 * cl[2]
-        cz = cw0 * cl[1] - cw1 * cl[0]
-        gap = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), cw0 * cl[0] + cw1 * cl[1] + cw2 * cl[2])
+        gap = _angle(cw0, cw1, cw2, c0, c1, c2)
     if gap + r2 <= r1:
-        return
+        return cw0, cw1, cw2, r1
     if gap + r1 <= r2:
-        rf[w, 0] = cl[0]
-        rf[w, 1] = cl[1]
-        rf[w, 2] = cl[2]
-        rf[w, 3] = r2
-        return
+        return c0, c1, c2, r2
     r = 0.5 * (gap + r1 + r2)
     s_g = math.sin(gap)
     if r >= math.pi or s_g <= 1e-12:
         # (Nearly) opposite axes, or a cap past the whole sphere: the great
         # circle is undefined. A cone of radius pi covers everything (and
         # never decides a merge on its own).
-        rf[w, 3] = math.pi
-        return
-    t = r - r1  # rotate cw towards cl by t along their great circle
+        return cw0, cw1, cw2, math.pi
+    t = r - r1  # rotate cw towards c by t along their great circle
     wa = math.sin(gap - t) / s_g
     wb = math.sin(t) / s_g
-    n0 = wa * cw0 + wb * cl[0]
-    n1 = wa * cw1 + wb * cl[1]
-    n2 = wa * cw2 + wb * cl[2]
+    n0 = wa * cw0 + wb * c0
+    n1 = wa * cw1 + wb * c1
+    n2 = wa * cw2 + wb * c2
     nrm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    rf[w, 0] = n0 / nrm
-    rf[w, 1] = n1 / nrm
-    rf[w, 2] = n2 / nrm
-    rf[w, 3] = r + 1e-12
+    return n0 / nrm, n1 / nrm, n2 / nrm, r + 1e-12
+
+
+@njit(cache=True)
+def _n_points(ri, r):
+    """How many points region r offers a hull: its hull's vertices, or its members."""
+    return ri[r, 2] if ri[r, 2] > 0 else ri[r, 0]
 
 
 @njit(cache=True)
@@ -804,225 +846,258 @@ def _lsc_kernel(
     sy = np.empty(cap)
     so = np.empty(cap, dtype=np.int64)
     sh = np.empty(2 * cap + 1, dtype=np.int64)
-    pa_ = np.empty((cap, 3))
-    pb_ = np.empty((cap, 3))
+    pab = np.empty((2, cap, 3))  # each side's candidate points
     bas = np.empty(9)
-    ca = np.empty(3)
-    cb = np.empty(3)
-    cl = np.empty(3)
     near = 1e-9  # decisions this close to cos_t are re-checked pair by pair
     margin = 1e-9  # radians of slack on cone bounds
     npairs = pairs.shape[0]
-    for p in range(npairs):
-        # Pairs come in angle order, i.e. from all over the mesh: start the
-        # memory loads of later pairs now (their links, then the records of
-        # the regions the links point to), so that they overlap.
-        q = p + 3 * prefetch
-        if q < npairs:
-            _prefetch(link, pairs[q, 0])
-            _prefetch(link, pairs[q, 1])
-        q = p + 2 * prefetch
-        if q < npairs:
-            for e in range(2):
-                x = link[pairs[q, e]] >> 1
-                _prefetch(link, x)
-                _prefetch(rf, x)
-        q = p + prefetch
-        if q < npairs:
-            for e in range(2):
-                x = link[link[pairs[q, e]] >> 1] >> 1
-                _prefetch(nxt, ri[x, 4])
-                if use_hull:
-                    _prefetch(normals, x)
-                    if ri[x, 2] > 0 and ri[x, 1] < pool.shape[0]:
-                        _prefetch(pool, ri[x, 1])
-        f = pairs[p, 0]
-        g = pairs[p, 1]
-        ra, pa = _root(link, f)
-        rb, pb = _root(link, g)
-        if ra == rb:
-            continue
-        # Orientation of B's frame relative to A's: forced by the visited pair.
-        flip_b = 0
-        if unoriented:
-            d = _dot(
-                normals[f, 0], normals[f, 1], normals[f, 2],
-                normals[g, 0], normals[g, 1], normals[g, 2],
-            )
-            flip_b = pa ^ pb ^ (1 if d < 0 else 0)
-        sb = -1.0 if flip_b else 1.0
-        na = ri[ra, 0]
-        nb = ri[rb, 0]
-        # The angle between the two cone axes, once the cone test computed
-        # it (the merge reuses it; -1: not computed).
-        gap = -1.0
-        if na == 1 and nb == 1:
-            accept = True  # the pair itself is within tri_angle
-        else:
-            if memo and (_remembers(ri, ra, (rb << 1) | flip_b)
-                         or _remembers(ri, rb, (ra << 1) | flip_b)):
+    p0 = 0
+    while p0 < npairs:
+        # The scratch arrays and the hull pool are only reallocated here,
+        # between passes of the loop over pairs: an array variable rebound
+        # inside that loop costs numba's reference counting (two atomic
+        # operations) on every step. A step that needs more room ends the
+        # pass before it changes anything but hulls (which only ever refine
+        # a region's description), and the next pass starts again at it.
+        stop = npairs
+        want_cap = 0
+        want_rows = 0
+        for p in range(p0, npairs):
+            # Pairs come in angle order, i.e. from all over the mesh: start
+            # the memory loads of later pairs now (their links, then the
+            # records of the regions the links point to), so that they overlap.
+            q = p + 3 * prefetch
+            if q < npairs:
+                _prefetch(link, pairs[q, 0])
+                _prefetch(link, pairs[q, 1])
+            q = p + 2 * prefetch
+            if q < npairs:
+                for e in range(2):
+                    x = link[pairs[q, e]] >> 1
+                    _prefetch(link, x)
+                    _prefetch(rf, x)
+            q = p + prefetch
+            if q < npairs:
+                for e in range(2):
+                    x = link[link[pairs[q, e]] >> 1] >> 1
+                    _prefetch(nxt, ri[x, 4])
+                    if use_hull:
+                        _prefetch(normals, x)
+                        if ri[x, 2] > 0 and ri[x, 1] < pool.shape[0]:
+                            _prefetch(pool, ri[x, 1])
+            f = pairs[p, 0]
+            g = pairs[p, 1]
+            ra, pa = _root(link, f)
+            rb, pb = _root(link, g)
+            if ra == rb:
                 continue
-            for j in range(3):
-                ca[j] = rf[ra, j]
-                cb[j] = sb * rf[rb, j]
-            gap = _angle(ca, cb)
-            if gap + rf[ra, 3] + rf[rb, 3] <= theta - margin:
-                accept = True
-            elif not use_hull:
-                accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, unoriented) >= cos_t
+            # Orientation of B's frame relative to A's: forced by the visited pair.
+            flip_b = 0
+            if unoriented:
+                d = _dot(
+                    normals[f, 0], normals[f, 1], normals[f, 2],
+                    normals[g, 0], normals[g, 1], normals[g, 2],
+                )
+                flip_b = pa ^ pb ^ (1 if d < 0 else 0)
+            sb = -1.0 if flip_b else 1.0
+            na = ri[ra, 0]
+            nb = ri[rb, 0]
+            # The angle between the two cone axes, once the cone test
+            # computed it (the merge reuses it; -1: not computed).
+            gap = -1.0
+            if na == 1 and nb == 1:
+                accept = True  # the pair itself is within tri_angle
             else:
-                # Each side's candidate points: its hull when it has one, its
-                # members when it is small, else a hull built now (and kept).
-                need = max(na, nb)
-                if need > pa_.shape[0]:
-                    pa_ = np.empty((2 * need, 3))
-                    pb_ = np.empty((2 * need, 3))
-                if need > cap:
-                    cap = 2 * need
-                    buf = np.empty((cap, 3))
-                    sx = np.empty(cap)
-                    sy = np.empty(cap)
-                    so = np.empty(cap, dtype=np.int64)
-                    sh = np.empty(2 * cap + 1, dtype=np.int64)
-                kab = 0
-                for side in range(2):
-                    r = ra if side == 0 else rb
-                    s = 1.0 if side == 0 else sb
-                    out = pa_ if side == 0 else pb_
-                    if ri[r, 2] == 0 and ri[r, 0] > members_max:
-                        n = _members(normals, link, nxt, r, 1.0, unoriented, buf, 0)
-                        _set_basis(normals, r, bas)
-                        _project(buf, sx, sy, 0, n, bas)
-                        k = _chain(sx, sy, n, so, sh)
-                        pool, top = _store_hull(pool, top, link, ri, rf, r, buf, sx, sy, sh, k)
-                    if ri[r, 2] > 0:
-                        s0 = ri[r, 1]
-                        k = ri[r, 2]
-                        for i in range(k):
-                            out[i, 0] = s * pool[s0 + i, 0]
-                            out[i, 1] = s * pool[s0 + i, 1]
-                            out[i, 2] = s * pool[s0 + i, 2]
-                    else:
-                        k = _members(normals, link, nxt, r, s, unoriented, out, 0)
-                    if side == 0:
-                        kab = k
-                ka = kab
-                kb = k
-                # Hull against hull, skipping points the other cone clears
-                # (the cones may have just been tightened).
-                for j in range(3):
-                    ca[j] = rf[ra, j]
-                    cb[j] = sb * rf[rb, j]
-                lim_a = theta - rf[rb, 3] - margin  # x passes if angle(x, cb) <= lim_a
-                lim_b = theta - rf[ra, 3] - margin
-                ca_lim = math.cos(lim_a) if lim_a > 0 else 2.0
-                cb_lim = math.cos(lim_b) if lim_b > 0 else 2.0
-                kk = 0
-                for j in range(kb):
-                    if _dot(pb_[j, 0], pb_[j, 1], pb_[j, 2], ca[0], ca[1], ca[2]) < cb_lim:
-                        pb_[kk, 0] = pb_[j, 0]
-                        pb_[kk, 1] = pb_[j, 1]
-                        pb_[kk, 2] = pb_[j, 2]
-                        kk += 1
-                best = 2.0
-                for i in range(ka):
-                    x0 = pa_[i, 0]
-                    x1 = pa_[i, 1]
-                    x2 = pa_[i, 2]
-                    if _dot(x0, x1, x2, cb[0], cb[1], cb[2]) >= ca_lim:
-                        continue
-                    for j in range(kk):
-                        d = _dot(x0, x1, x2, pb_[j, 0], pb_[j, 1], pb_[j, 2])
-                        if d < best:
-                            best = d
-                    if best < cos_t - near:
-                        break
-                if best < cos_t - near:
-                    accept = False
-                elif best >= cos_t + near:
+                if memo and (_remembers(ri, ra, (rb << 1) | flip_b)
+                             or _remembers(ri, rb, (ra << 1) | flip_b)):
+                    continue
+                gap = _angle(rf[ra, 0], rf[ra, 1], rf[ra, 2], sb * rf[rb, 0], sb * rf[rb, 1], sb * rf[rb, 2])
+                if gap + rf[ra, 3] + rf[rb, 3] <= theta - margin:
                     accept = True
+                elif not use_hull:
+                    accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, unoriented) >= cos_t
                 else:
-                    accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, False) >= cos_t
-        if not accept:
-            if memo:
-                _remember(ri, ra, (rb << 1) | flip_b)
-                _remember(ri, rb, (ra << 1) | flip_b)
-            continue
-        # ---- merge: the smaller region (l) joins the larger (w) ----
-        # B's frame is A's times sb, and so is A's in B's.
-        if na >= nb:
-            w, l = ra, rb
-        else:
-            w, l = rb, ra
-        nw = ri[w, 2]
-        nl = ri[l, 2]
-        k = -1  # the merged hull's size; -1: no hull, or w's unchanged
-        hull_path = use_hull and (nw > 0 or nl > 0)
-        if hull_path:
-            # The merged hull, projected at w's root normal. A region without
-            # a hull contributes its members (before l is linked to w, so
-            # that member parities are still relative to their own roots).
-            _set_basis(normals, w, bas)
-            n = ri[w, 0] + ri[l, 0]
-            if n > cap:
-                cap = 2 * n
-                buf = np.empty((cap, 3))
-                sx = np.empty(cap)
-                sy = np.empty(cap)
-                so = np.empty(cap, dtype=np.int64)
-                sh = np.empty(2 * cap + 1, dtype=np.int64)
-            inside = False
-            if nw >= 3 and ri[l, 0] == 1:
-                # A single triangle joining: usually inside the hull already.
-                q0 = sb * normals[l, 0]
-                q1 = sb * normals[l, 1]
-                q2 = sb * normals[l, 2]
-                h = q0 * bas[0] + q1 * bas[1] + q2 * bas[2]
-                qx = (q0 * bas[3] + q1 * bas[4] + q2 * bas[5]) / h
-                qy = (q0 * bas[6] + q1 * bas[7] + q2 * bas[8]) / h
-                inside = _inside(pool, ri[w, 1], nw, qx, qy)
-            if not inside:
-                if nw > 0:
-                    s0 = ri[w, 1]
-                    for i in range(nw):
-                        for j in range(3):
-                            buf[i, j] = pool[s0 + i, j]
-                        sx[i] = pool[s0 + i, 3]
-                        sy[i] = pool[s0 + i, 4]
-                    n = nw
-                else:
-                    n = _members(normals, link, nxt, w, 1.0, unoriented, buf, 0)
-                    _project(buf, sx, sy, 0, n, bas)
-                n0 = n
-                if nl > 0:
-                    s1 = ri[l, 1]
-                    for i in range(nl):
-                        buf[n + i, 0] = sb * pool[s1 + i, 0]
-                        buf[n + i, 1] = sb * pool[s1 + i, 1]
-                        buf[n + i, 2] = sb * pool[s1 + i, 2]
-                    n += nl
-                else:
-                    n = _members(normals, link, nxt, l, sb, unoriented, buf, n)
-                _project(buf, sx, sy, n0, n, bas)
-                k = _chain(sx, sy, n, so, sh)
-        else:
-            cl[0] = sb * rf[l, 0]
-            cl[1] = sb * rf[l, 1]
-            cl[2] = sb * rf[l, 2]
-            r2 = rf[l, 3]
-        link[l] = (w << 1) | flip_b
-        ri[w, 0] += ri[l, 0]
-        nxt[ri[w, 4]] = l
-        ri[w, 4] = ri[l, 4]
-        if hull_path:
-            if k >= 0:
-                pool, top = _store_hull(pool, top, link, ri, rf, w, buf, sx, sy, sh, k)
-        else:
-            # Grow the cone to cover both (a hull tightens it instead).
-            # The cones are those of the test (no hull tightened them), and
-            # the angle between (w, l) is that between (ra, rb) bit for bit:
-            # the cross product only changes sign.
-            _merge_cones(rf, w, cl, r2, gap)
+                    # Room for each side's candidate points: its hull when it
+                    # has one, its members when it is small, else a hull
+                    # built now (and kept) from its members.
+                    need = 0
+                    rows = 0
+                    for side in range(2):
+                        r = ra if side == 0 else rb
+                        if ri[r, 2] == 0 and ri[r, 0] > members_max:
+                            rows += 2 * ri[r, 0]
+                        need = max(need, ri[r, 0] if ri[r, 2] == 0 else ri[r, 2])
+                    if need > cap or top + rows > pool.shape[0]:
+                        stop = p
+                        want_cap = need
+                        want_rows = rows
+                        break
+                    kab = 0
+                    for side in range(2):
+                        r = ra if side == 0 else rb
+                        s = 1.0 if side == 0 else sb
+                        if ri[r, 2] == 0 and ri[r, 0] > members_max:
+                            n = _members(normals, link, nxt, r, 1.0, unoriented, buf, 0)
+                            _set_basis(normals, r, bas)
+                            _project(buf, sx, sy, 0, n, bas)
+                            if n > SORT_SMALL:
+                                _sort_long(sx, sy, n, so)
+                            else:
+                                _sort_short(sx, sy, n, so)
+                            k = _monotone_chain(sx, sy, n, so, sh)
+                            top, chord = _store_hull(pool, top, ri, rf, r, buf, sx, sy, sh, k)
+                            rf[r, 3] = _chord_radius(chord)
+                        if ri[r, 2] > 0:
+                            s0 = ri[r, 1]
+                            k = ri[r, 2]
+                            for i in range(k):
+                                pab[side, i, 0] = s * pool[s0 + i, 0]
+                                pab[side, i, 1] = s * pool[s0 + i, 1]
+                                pab[side, i, 2] = s * pool[s0 + i, 2]
+                        else:
+                            k = _side_members(normals, link, nxt, r, s, unoriented, pab, side)
+                        if side == 0:
+                            kab = k
+                    ka = kab
+                    kb = k
+                    # Hull against hull, skipping points the other cone clears
+                    # (the cones may have just been tightened).
+                    ca0 = rf[ra, 0]
+                    ca1 = rf[ra, 1]
+                    ca2 = rf[ra, 2]
+                    cb0 = sb * rf[rb, 0]
+                    cb1 = sb * rf[rb, 1]
+                    cb2 = sb * rf[rb, 2]
+                    lim_a = theta - rf[rb, 3] - margin  # x passes if angle(x, cb) <= lim_a
+                    lim_b = theta - rf[ra, 3] - margin
+                    ca_lim = math.cos(lim_a) if lim_a > 0 else 2.0
+                    cb_lim = math.cos(lim_b) if lim_b > 0 else 2.0
+                    kk = 0
+                    for j in range(kb):
+                        if _dot(pab[1, j, 0], pab[1, j, 1], pab[1, j, 2], ca0, ca1, ca2) < cb_lim:
+                            pab[1, kk, 0] = pab[1, j, 0]
+                            pab[1, kk, 1] = pab[1, j, 1]
+                            pab[1, kk, 2] = pab[1, j, 2]
+                            kk += 1
+                    best = 2.0
+                    for i in range(ka):
+                        x0 = pab[0, i, 0]
+                        x1 = pab[0, i, 1]
+                        x2 = pab[0, i, 2]
+                        if _dot(x0, x1, x2, cb0, cb1, cb2) >= ca_lim:
+                            continue
+                        for j in range(kk):
+                            d = _dot(x0, x1, x2, pab[1, j, 0], pab[1, j, 1], pab[1, j, 2])
+                            if d < best:
+                                best = d
+                        if best < cos_t - near:
+                            break
+                    if best < cos_t - near:
+                        accept = False
+                    elif best >= cos_t + near:
+                        accept = True
+                    else:
+                        accept = _brute_min_dot(normals, link, nxt, ra, rb, flip_b, False) >= cos_t
+            if not accept:
+                if memo:
+                    _remember(ri, ra, (rb << 1) | flip_b)
+                    _remember(ri, rb, (ra << 1) | flip_b)
+                continue
+            # ---- merge: the smaller region (l) joins the larger (w) ----
+            # B's frame is A's times sb, and so is A's in B's.
+            if na >= nb:
+                w, l = ra, rb
+            else:
+                w, l = rb, ra
+            nw = ri[w, 2]
+            nl = ri[l, 2]
+            k = -1  # the merged hull's size; -1: no hull, or w's unchanged
+            hull_path = use_hull and (nw > 0 or nl > 0)
+            if hull_path:
+                # Room for both sides' points and for the merged hull.
+                n = _n_points(ri, w) + _n_points(ri, l)
+                if n > cap or top + 2 * n > pool.shape[0]:
+                    stop = p
+                    want_cap = n
+                    want_rows = 2 * n
+                    break
+                # The merged hull, projected at w's root normal. A region
+                # without a hull contributes its members (before l is linked
+                # to w, so that member parities are still relative to their
+                # own roots).
+                _set_basis(normals, w, bas)
+                inside = False
+                if nw >= 3 and ri[l, 0] == 1:
+                    # A single triangle joining: usually inside the hull already.
+                    q0 = sb * normals[l, 0]
+                    q1 = sb * normals[l, 1]
+                    q2 = sb * normals[l, 2]
+                    h = q0 * bas[0] + q1 * bas[1] + q2 * bas[2]
+                    qx = (q0 * bas[3] + q1 * bas[4] + q2 * bas[5]) / h
+                    qy = (q0 * bas[6] + q1 * bas[7] + q2 * bas[8]) / h
+                    inside = _inside(pool, ri[w, 1], nw, qx, qy)
+                if not inside:
+                    if nw > 0:
+                        s0 = ri[w, 1]
+                        for i in range(nw):
+                            for j in range(3):
+                                buf[i, j] = pool[s0 + i, j]
+                            sx[i] = pool[s0 + i, 3]
+                            sy[i] = pool[s0 + i, 4]
+                        n = nw
+                    else:
+                        n = _members(normals, link, nxt, w, 1.0, unoriented, buf, 0)
+                        _project(buf, sx, sy, 0, n, bas)
+                    n0 = n
+                    if nl > 0:
+                        s1 = ri[l, 1]
+                        for i in range(nl):
+                            buf[n + i, 0] = sb * pool[s1 + i, 0]
+                            buf[n + i, 1] = sb * pool[s1 + i, 1]
+                            buf[n + i, 2] = sb * pool[s1 + i, 2]
+                        n += nl
+                    else:
+                        n = _members(normals, link, nxt, l, sb, unoriented, buf, n)
+                    _project(buf, sx, sy, n0, n, bas)
+                    if n > SORT_SMALL:
+                        _sort_long(sx, sy, n, so)
+                    else:
+                        _sort_short(sx, sy, n, so)
+                    k = _monotone_chain(sx, sy, n, so, sh)
+            link[l] = (w << 1) | flip_b
+            ri[w, 0] += ri[l, 0]
+            nxt[ri[w, 4]] = l
+            ri[w, 4] = ri[l, 4]
+            if hull_path:
+                if k >= 0:
+                    top, chord = _store_hull(pool, top, ri, rf, w, buf, sx, sy, sh, k)
+                    rf[w, 3] = _chord_radius(chord)
+            else:
+                # Grow the cone to cover both (a hull tightens it instead).
+                # The cones are those of the test (no hull tightened them),
+                # and the angle between (w, l) is that between (ra, rb) bit
+                # for bit: the cross product only changes sign.
+                c0, c1, c2, cr = _merged_cone(
+                    rf[w, 0], rf[w, 1], rf[w, 2], rf[w, 3],
+                    sb * rf[l, 0], sb * rf[l, 1], sb * rf[l, 2], rf[l, 3], gap,
+                )
+                rf[w, 0] = c0
+                rf[w, 1] = c1
+                rf[w, 2] = c2
+                rf[w, 3] = cr
+        if stop == npairs:
+            break
+        if want_cap > cap:
+            cap = 2 * want_cap
+            buf = np.empty((cap, 3))
+            sx = np.empty(cap)
+            sy = np.empty(cap)
+            so = np.empty(cap, dtype=np.int64)
+            sh = np.empty(2 * cap + 1, dtype=np.int64)
+            pab = np.empty((2, cap, 3))
+        if top + want_rows > pool.shape[0]:
+            pool, top = _grown_pool(pool, link, ri, want_rows)
+        p0 = stop
     roots = np.empty(m, dtype=np.int64)
     flip = np.zeros(m, dtype=np.bool_)
     for f in range(m):
