@@ -329,12 +329,14 @@ _DOT_MARGIN = 1e-12
 @njit(cache=True)
 def _ang(P, i, Q, j, unoriented):
     """Angle in radians between rows P[i] and Q[j] (as lines when unoriented)."""
-    x0 = P[i, 0]
-    x1 = P[i, 1]
-    x2 = P[i, 2]
-    y0 = Q[j, 0]
-    y1 = Q[j, 1]
-    y2 = Q[j, 2]
+    return _ang6(P[i, 0], P[i, 1], P[i, 2], Q[j, 0], Q[j, 1], Q[j, 2], unoriented)
+
+
+@njit(cache=True)
+def _ang6(x0, x1, x2, y0, y1, y2, unoriented):
+    """`_ang` on scalars: functions that call into libm take no arrays, since
+    numba cannot prune the reference counting of array arguments around a
+    library call (two atomic operations per argument per call)."""
     cx = x1 * y2 - x2 * y1
     cy = x2 * y0 - x0 * y2
     cz = x0 * y1 - x1 * y0
@@ -373,47 +375,48 @@ def _hsift_down(ha, hk, s0, n, i):
 
 
 @njit(cache=True)
-def _reserve(pa, pk, s0, cnt, cap, top, r, need):
-    """Make block r of the pool (pa, pk) hold `need` entries; returns (pa, pk, top).
+def _block_rows(cap, r, need):
+    """Rows `_move_block` takes from the top of the pool for block r to hold `need` entries."""
+    return 0 if cap[r] >= need else max(2 * need, 4)
 
-    A block that grows moves to the top of the pool; when the pool is full the
-    live blocks (cap > 0) are copied to a fresh pool twice their total size.
-    """
-    if cap[r] >= need:
-        return pa, pk, top
-    newcap = max(2 * need, 4)
-    if top + newcap > pa.shape[0]:
-        live = newcap
-        for q in range(cap.shape[0]):
-            if q != r:
-                live += cap[q]
-        na = np.empty(2 * live + 64)
-        nk = np.empty(2 * live + 64, dtype=np.int64)
-        t = 0
-        for q in range(cap.shape[0]):
-            if q == r or cap[q] == 0:
-                continue
-            o = s0[q]
-            for i in range(cnt[q]):
-                na[t + i] = pa[o + i]
-                nk[t + i] = pk[o + i]
-            s0[q] = t
-            t += cap[q]
+
+@njit(cache=True)
+def _move_block(pa, pk, s0, cnt, cap, top, r, need):
+    """Make block r of the pool (pa, pk) hold `need` entries: a block that
+    must grow moves to the top, with twice the room. The caller makes sure
+    the pool has the rows (`_block_rows`); returns the new top."""
+    if cap[r] < need:
+        newcap = max(2 * need, 4)
         o = s0[r]
         for i in range(cnt[r]):
+            pa[top + i] = pa[o + i]
+            pk[top + i] = pk[o + i]
+        s0[r] = top
+        cap[r] = newcap
+        top += newcap
+    return top
+
+
+@njit(cache=True)
+def _compacted(pa, pk, s0, cnt, cap, need):
+    """The live blocks (cap > 0) of the pool (pa, pk) copied to a fresh pool
+    twice their total size plus `need` (and 64); returns it and its top."""
+    live = need
+    for q in range(cap.shape[0]):
+        live += cap[q]
+    na = np.empty(2 * live + 64, dtype=pa.dtype)
+    nk = np.empty(2 * live + 64, dtype=np.int64)
+    t = 0
+    for q in range(cap.shape[0]):
+        if cap[q] == 0:
+            continue
+        o = s0[q]
+        for i in range(cnt[q]):
             na[t + i] = pa[o + i]
             nk[t + i] = pk[o + i]
-        s0[r] = t
-        cap[r] = newcap
-        return na, nk, t + newcap
-    o = s0[r]
-    for i in range(cnt[r]):
-        pa[top + i] = pa[o + i]
-        pk[top + i] = pk[o + i]
-    s0[r] = top
-    cap[r] = newcap
-    top += newcap
-    return pa, pk, top
+        s0[q] = t
+        t += cap[q]
+    return na, nk, t
 
 
 @njit(cache=True)
@@ -490,7 +493,7 @@ def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
                 bd = d
                 bn = y
                 t = bd - _DOT_MARGIN
-                astop = (math.acos(t) if t > -1.0 else math.pi) + drift + _ANG_MARGIN
+                astop = _acos_or_pi(t) + drift + _ANG_MARGIN
         c = 2 * i + 1
         if c < n:
             aa[m] = ha[s0 + c]
@@ -503,6 +506,12 @@ def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
                 m += 1
                 _hsift_up(aa, ai, 0, m - 1)
     return bd, bn, visits
+
+
+@njit(cache=True)
+def _acos_or_pi(t):
+    """``acos(t)`` for t > -1, else pi (a scalar function: see `_ang6`)."""
+    return math.acos(t) if t > -1.0 else math.pi
 
 
 @njit(cache=True)
@@ -642,177 +651,213 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
     for i in range(gn // 2 - 1, -1, -1):
         _sift_down(gk, glo, ghi, gr, gs, gn, i)
 
-    cand = np.empty(16, dtype=np.int64)
+    cand = np.empty(k + 1, dtype=np.int64)  # distinct regions
     merges = np.empty((max(k - 1, 0), 2), dtype=np.int64)
     mdots = np.empty(max(k - 1, 0))
     q = 0
+    # The pools and heaps are only reallocated here, between passes of the
+    # merge loop: an array variable rebound inside that loop costs numba's
+    # reference counting (two atomic operations) on every step. Each merge
+    # first collects its candidates and the room they may take (reading
+    # only); when some array is short the pass ends before the merge and the
+    # next one starts again with it.
     while gn > 0:
-        r = gr[0]
-        st = gs[0]
-        gn -= 1
-        if gn > 0:
-            _swap(gk, glo, ghi, gr, gs, 0, gn)
-            _sift_down(gk, glo, ghi, gr, gs, gn, 0)
-        if parent[r] != r or st != stamp[r] or best_nb[r] < 0:
-            continue
-        x = best_nb[r]
-        a = min(r, x)
-        b = max(r, x)
-        d = best_d[r]
-        merges[q, 0] = a
-        merges[q, 1] = b
-        mdots[q] = d
-        q += 1
-        # New sum, normal and size of a.
-        s = 1.0
-        if unoriented:
-            if S[a, 0] * S[b, 0] + S[a, 1] * S[b, 1] + S[a, 2] * S[b, 2] < 0.0:
-                s = -1.0
-        S[a, 0] = S[a, 0] + s * S[b, 0]
-        S[a, 1] = S[a, 1] + s * S[b, 1]
-        S[a, 2] = S[a, 2] + s * S[b, 2]
-        A[a] += A[b]
-        size[a] += size[b]
-        parent[b] = a
-        stamp[b] += 1
-        stamp[a] += 1
-        valid[b] = False
-        ver[a] += 1
-        ver[b] += 1
-        ln = math.sqrt(S[a, 0] * S[a, 0] + S[a, 1] * S[a, 1] + S[a, 2] * S[a, 2])
-        if ln > tol * A[a] and ln > 0.0:
-            N[a, 0] = S[a, 0] / ln
-            N[a, 1] = S[a, 1] / ln
-            N[a, 2] = S[a, 2] / ln
-        else:
-            valid[a] = False
-        best_nb[a] = -1
-        best_nb[b] = -1
-        # a keeps the longer heap (its reference normal with it); the
-        # other's live entries become candidates, with both owner lists.
-        if hn[a] >= hn[b]:
-            ls0 = hs0[b]
-            lcnt = hn[b]
-        else:
-            ls0 = hs0[a]
-            lcnt = hn[a]
-            hs0[a] = hs0[b]
-            hn[a] = hn[b]
-            hc[a] = hc[b]
-            hlive[a] = hlive[b]
-            work[a] = work[b]
-            ref[a, 0] = ref[b, 0]
-            ref[a, 1] = ref[b, 1]
-            ref[a, 2] = ref[b, 2]
-        hn[b] = 0
-        hc[b] = 0
-        need = lcnt + on[a] + on[b]
-        if cand.shape[0] < need:
-            cand = np.empty(2 * need, dtype=np.int64)
-        tick += 1
-        mark[a] = tick
-        nc = 0
-        for i in range(ls0, ls0 + lcnt):
-            key = hk[i]
-            y = key >> _SHIFT
-            if ver[y] == (key & _VMASK) and mark[y] != tick:
-                mark[y] = tick
-                cand[nc] = y
-                nc += 1
-        n_heap = nc
-        for z in (a, b):
-            for i in range(os0[z], os0[z] + on[z]):
-                y = _find(parent, ok[i])
-                if mark[y] != tick and valid[y]:
+        want_h = 0
+        want_o = 0
+        want_g = 0
+        want_a = 0
+        while gn > 0:
+            r = gr[0]
+            if parent[r] != r or gs[0] != stamp[r] or best_nb[r] < 0:
+                gn -= 1
+                if gn > 0:
+                    _swap(gk, glo, ghi, gr, gs, 0, gn)
+                    _sift_down(gk, glo, ghi, gr, gs, gn, 0)
+                continue
+            x = best_nb[r]
+            a = min(r, x)
+            b = max(r, x)
+            # Candidates: the live entries of the heap a does not keep (a
+            # keeps the longer one, with its reference normal) and both
+            # owner lists, each region once, a and b left out.
+            keep_a = hn[a] >= hn[b]
+            lr = b if keep_a else a
+            ls0 = hs0[lr]
+            lcnt = hn[lr]
+            tick += 1
+            mark[a] = tick
+            mark[b] = tick
+            nc = 0
+            for i in range(ls0, ls0 + lcnt):
+                key = hk[i]
+                y = key >> _SHIFT
+                if ver[y] == (key & _VMASK) and mark[y] != tick:
                     mark[y] = tick
                     cand[nc] = y
                     nc += 1
-        on[b] = 0
-        oc[b] = 0
-        on[a] = 0
-        if not valid[a]:
-            hn[a] = 0
-            hc[a] = 0
-            oc[a] = 0
-        # Re-score the pairs of a with the candidates; the pairs with the
-        # entries of a's kept heap keep their keys (the drift bound covers them).
-        for ci in range(nc):
-            y = cand[ci]
-            stale = best_nb[y] >= 0 and _find(parent, best_nb[y]) == a
-            if valid[a] and _owns(size, a, y):
-                ha, hk, htop = _reserve(ha, hk, hs0, hn, hc, htop, a, hn[a] + 1)
-                ha[hs0[a] + hn[a]] = _ang(ref, a, N, y, unoriented)
-                hk[hs0[a] + hn[a]] = (y << _SHIFT) | ver[y]
-                hn[a] += 1
-                _hsift_up(ha, hk, hs0[a], hn[a] - 1)
-                if ci >= n_heap:
-                    # y owned its pair with a's part: a goes onto y's owner list.
-                    if on[y] == oc[y]:
-                        tick2 += 1
-                        mark2[y] = tick2
-                        c = 0
-                        for i in range(os0[y], os0[y] + on[y]):
-                            z = _find(parent, ok[i])
-                            if mark2[z] != tick2 and valid[z]:
-                                mark2[z] = tick2
-                                ok[os0[y] + c] = z
-                                c += 1
-                        on[y] = c
-                    oa, ok, otop = _reserve(oa, ok, os0, on, oc, otop, y, on[y] + 1)
-                    ok[os0[y] + on[y]] = a
-                    on[y] += 1
-                if not stale:
+            n_heap = nc
+            for z in (a, b):
+                for i in range(os0[z], os0[z] + on[z]):
+                    y = _find(parent, ok[i])
+                    if mark[y] != tick and valid[y]:
+                        mark[y] = tick
+                        cand[nc] = y
+                        nc += 1
+            # The most room the merge can take: a's heap and owner list
+            # grown once for all candidates, one entry more on each
+            # candidate's heap or owner list, one region-heap push each.
+            hkeep = hn[a] if keep_a else hn[b]
+            hckeep = hc[a] if keep_a else hc[b]
+            rows_h = 0 if hkeep + nc <= hckeep else max(2 * (hkeep + nc), 4)
+            rows_o = _block_rows(oc, a, nc)
+            longest = hkeep + nc
+            for ci in range(nc):
+                y = cand[ci]
+                rows_h += _block_rows(hc, y, hn[y] + 1)
+                rows_o += _block_rows(oc, y, on[y] + 1)
+                longest = max(longest, hn[y] + 1)
+            if (htop + rows_h > ha.shape[0] or otop + rows_o > oa.shape[0]
+                    or gn + nc > gk.shape[0] or longest + 2 > aa.shape[0]):
+                want_h = rows_h
+                want_o = rows_o
+                want_g = gn + nc
+                want_a = longest + 2
+                break
+            gn -= 1
+            if gn > 0:
+                _swap(gk, glo, ghi, gr, gs, 0, gn)
+                _sift_down(gk, glo, ghi, gr, gs, gn, 0)
+            d = best_d[r]
+            merges[q, 0] = a
+            merges[q, 1] = b
+            mdots[q] = d
+            q += 1
+            # New sum, normal and size of a.
+            s = 1.0
+            if unoriented:
+                if S[a, 0] * S[b, 0] + S[a, 1] * S[b, 1] + S[a, 2] * S[b, 2] < 0.0:
+                    s = -1.0
+            S[a, 0] = S[a, 0] + s * S[b, 0]
+            S[a, 1] = S[a, 1] + s * S[b, 1]
+            S[a, 2] = S[a, 2] + s * S[b, 2]
+            A[a] += A[b]
+            size[a] += size[b]
+            parent[b] = a
+            stamp[b] += 1
+            stamp[a] += 1
+            valid[b] = False
+            ver[a] += 1
+            ver[b] += 1
+            ln = math.sqrt(S[a, 0] * S[a, 0] + S[a, 1] * S[a, 1] + S[a, 2] * S[a, 2])
+            if ln > tol * A[a] and ln > 0.0:
+                N[a, 0] = S[a, 0] / ln
+                N[a, 1] = S[a, 1] / ln
+                N[a, 2] = S[a, 2] / ln
+            else:
+                valid[a] = False
+            best_nb[a] = -1
+            best_nb[b] = -1
+            if not keep_a:
+                hs0[a] = hs0[b]
+                hn[a] = hn[b]
+                hc[a] = hc[b]
+                hlive[a] = hlive[b]
+                work[a] = work[b]
+                ref[a, 0] = ref[b, 0]
+                ref[a, 1] = ref[b, 1]
+                ref[a, 2] = ref[b, 2]
+            hn[b] = 0
+            hc[b] = 0
+            on[b] = 0
+            oc[b] = 0
+            on[a] = 0
+            if not valid[a]:
+                hn[a] = 0
+                hc[a] = 0
+                oc[a] = 0
+            else:
+                if hn[a] + nc > hc[a]:
+                    htop = _move_block(ha, hk, hs0, hn, hc, htop, a, hn[a] + nc)
+                if nc > oc[a]:
+                    otop = _move_block(oa, ok, os0, on, oc, otop, a, nc)
+            # Re-score the pairs of a with the candidates; the pairs with the
+            # entries of a's kept heap keep their keys (the drift bound covers them).
+            for ci in range(nc):
+                y = cand[ci]
+                stale = best_nb[y] >= 0 and _find(parent, best_nb[y]) == a
+                if valid[a] and _owns(size, a, y):
+                    ha[hs0[a] + hn[a]] = _ang(ref, a, N, y, unoriented)
+                    hk[hs0[a] + hn[a]] = (y << _SHIFT) | ver[y]
+                    hn[a] += 1
+                    _hsift_up(ha, hk, hs0[a], hn[a] - 1)
+                    if ci >= n_heap:
+                        # y owned its pair with a's part: a goes onto y's owner list.
+                        if on[y] == oc[y]:
+                            tick2 += 1
+                            mark2[y] = tick2
+                            c = 0
+                            for i in range(os0[y], os0[y] + on[y]):
+                                z = _find(parent, ok[i])
+                                if mark2[z] != tick2 and valid[z]:
+                                    mark2[z] = tick2
+                                    ok[os0[y] + c] = z
+                                    c += 1
+                            on[y] = c
+                        if on[y] + 1 > oc[y]:
+                            otop = _move_block(oa, ok, os0, on, oc, otop, y, on[y] + 1)
+                        ok[os0[y] + on[y]] = a
+                        on[y] += 1
+                    if not stale:
+                        continue
+                elif valid[a]:
+                    # y owns (y, a).
+                    ok[os0[a] + on[a]] = y
+                    on[a] += 1
+                    if hn[y] + 1 > hc[y]:
+                        htop = _move_block(ha, hk, hs0, hn, hc, htop, y, hn[y] + 1)
+                    ha[hs0[y] + hn[y]] = _ang(ref, y, N, a, unoriented)
+                    hk[hs0[y] + hn[y]] = (a << _SHIFT) | ver[a]
+                    hn[y] += 1
+                    _hsift_up(ha, hk, hs0[y], hn[y] - 1)
+                    if not stale:
+                        dy = _pair_dot(N, a, y, unoriented)
+                        if best_nb[y] < 0 or _better(
+                            dy, min(a, y), max(a, y), best_d[y], min(y, best_nb[y]), max(y, best_nb[y])
+                        ):
+                            best_d[y] = dy
+                            best_nb[y] = a
+                            stamp[y] += 1
+                            gn = _push_region(gk, glo, ghi, gr, gs, gn, y, a, dy, stamp[y])
+                        continue
+                elif not stale:
                     continue
-            elif valid[a]:
-                # y owns (y, a).
-                oa, ok, otop = _reserve(oa, ok, os0, on, oc, otop, a, on[a] + 1)
-                ok[os0[a] + on[a]] = y
-                on[a] += 1
-                ha, hk, htop = _reserve(ha, hk, hs0, hn, hc, htop, y, hn[y] + 1)
-                ha[hs0[y] + hn[y]] = _ang(ref, y, N, a, unoriented)
-                hk[hs0[y] + hn[y]] = (a << _SHIFT) | ver[a]
-                hn[y] += 1
-                _hsift_up(ha, hk, hs0[y], hn[y] - 1)
-                if not stale:
-                    dy = _pair_dot(N, a, y, unoriented)
-                    if best_nb[y] < 0 or _better(
-                        dy, min(a, y), max(a, y), best_d[y], min(y, best_nb[y]), max(y, best_nb[y])
-                    ):
-                        best_d[y] = dy
-                        best_nb[y] = a
-                        stamp[y] += 1
-                        if gn == gk.shape[0]:
-                            gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
-                        gn = _push_region(gk, glo, ghi, gr, gs, gn, y, a, dy, stamp[y])
-                    continue
-            elif not stale:
+                # y's best pair was with a's part: recompute it.
+                tick += 1
+                ybd, ybn = _refresh(y, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
+                best_d[y] = ybd
+                best_nb[y] = ybn
+                stamp[y] += 1
+                if ybn >= 0:
+                    gn = _push_region(gk, glo, ghi, gr, gs, gn, y, ybn, ybd, stamp[y])
+            if not valid[a]:
                 continue
-            # y's best pair was with a's part: recompute it.
-            if aa.shape[0] < hn[y] + 2:
-                aa = np.empty(2 * hn[y] + 2)
-                ai = np.empty(2 * hn[y] + 2, dtype=np.int64)
             tick += 1
-            ybd, ybn = _refresh(y, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
-            best_d[y] = ybd
-            best_nb[y] = ybn
-            stamp[y] += 1
-            if ybn >= 0:
-                if gn == gk.shape[0]:
-                    gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
-                gn = _push_region(gk, glo, ghi, gr, gs, gn, y, ybn, ybd, stamp[y])
-        if not valid[a]:
-            continue
-        if aa.shape[0] < hn[a] + 2:
-            aa = np.empty(2 * hn[a] + 2)
-            ai = np.empty(2 * hn[a] + 2, dtype=np.int64)
-        tick += 1
-        bd, bn = _refresh(a, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
-        best_d[a] = bd
-        best_nb[a] = bn
-        if bn >= 0:
-            if gn == gk.shape[0]:
-                gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
-            gn = _push_region(gk, glo, ghi, gr, gs, gn, a, bn, bd, stamp[a])
+            bd, bn = _refresh(a, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
+            best_d[a] = bd
+            best_nb[a] = bn
+            if bn >= 0:
+                gn = _push_region(gk, glo, ghi, gr, gs, gn, a, bn, bd, stamp[a])
+        if gn == 0:
+            break
+        if htop + want_h > ha.shape[0]:
+            ha, hk, htop = _compacted(ha, hk, hs0, hn, hc, want_h)
+        if otop + want_o > oa.shape[0]:
+            oa, ok, otop = _compacted(oa, ok, os0, on, oc, want_o)
+        while want_g > gk.shape[0]:
+            gk, glo, ghi, gr, gs = _grow(gk, glo, ghi, gr, gs)
+        if want_a > aa.shape[0]:
+            aa = np.empty(2 * want_a)
+            ai = np.empty(2 * want_a, dtype=np.int64)
     return merges[:q].copy(), mdots[:q].copy()
 
 
