@@ -47,10 +47,11 @@ normal only changes when it merges, and then its old entries are stale (each
 entry carries the neighbour's version) and the merge re-inserts it. With
 ``D`` the angle from ``ref_r`` to the current ``N_r``, the true angle of the
 pair is at least ``alpha_y - D``; so r's exact best is found by visiting the
-entries in increasing ``alpha`` until ``alpha > acos(best - 1e-12) + D +
-1e-9``: every pair beyond has a dot strictly below the best (the margins
-cover the rounding of angles and dots), and ties are settled by the exact
-rule among the visited ones. The heap is rebuilt at the current normal
+entries in increasing ``alpha`` until ``alpha > U(best - 1e-12) + D +
+1e-9``, ``U`` an upper bound of ``acos`` (within 0.1% below 30 degrees):
+every pair beyond has a dot strictly below the best (the margins cover the
+rounding of angles and dots), and ties are settled by the exact rule among
+the visited ones. The heap is rebuilt at the current normal
 (dropping stale and repeated entries) when ``D`` exceeds 0.05 rad, when the
 visits since the last rebuild outnumber twice its live size, or when stale
 entries do.
@@ -327,16 +328,11 @@ _DOT_MARGIN = 1e-12
 
 
 @njit(cache=True)
-def _ang(P, i, Q, j, unoriented):
-    """Angle in radians between rows P[i] and Q[j] (as lines when unoriented)."""
-    return _ang6(P[i, 0], P[i, 1], P[i, 2], Q[j, 0], Q[j, 1], Q[j, 2], unoriented)
-
-
-@njit(cache=True)
 def _ang6(x0, x1, x2, y0, y1, y2, unoriented):
-    """`_ang` on scalars: functions that call into libm take no arrays, since
-    numba cannot prune the reference counting of array arguments around a
-    library call (two atomic operations per argument per call)."""
+    """Angle in radians between unit vectors x and y (as lines when unoriented).
+
+    On scalars: a helper that takes arrays can cost numba's reference
+    counting of each array (two atomic operations) on every call."""
     cx = x1 * y2 - x2 * y1
     cy = x2 * y0 - x0 * y2
     cz = x0 * y1 - x1 * y0
@@ -430,7 +426,7 @@ def _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented):
         if ver[y] != (key & _VMASK) or mark[y] == tick:
             continue
         mark[y] = tick
-        ha[s0 + c] = _ang(N, r, N, y, unoriented)
+        ha[s0 + c] = _ang6(N[r, 0], N[r, 1], N[r, 2], N[y, 0], N[y, 1], N[y, 2], unoriented)
         hk[s0 + c] = key
         c += 1
     hn[r] = c
@@ -449,35 +445,33 @@ def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
     r's reference normal to N_y; r's normal is within `drift` of the
     reference, so the true angle is at least ``alpha_y - drift``. Entries are
     visited in increasing alpha (best-first over the heap's tree, without
-    changing it) until alpha exceeds ``acos(best - 1e-12) + drift + 1e-9``:
-    every later y then has a dot strictly below the best (the margins cover
-    the rounding of the angles and dots), so ties are settled among the
-    visited ones by the exact rule.
+    changing it) until alpha exceeds ``_acos_above(best - 1e-12) + drift +
+    1e-9`` (an upper bound of ``acos``: more visits, never fewer): every
+    later y then has a dot strictly below the best (the margins cover the
+    rounding of the angles and dots), so ties are settled among the visited
+    ones by the exact rule.
     """
     s0 = hs0[r]
-    while hn[r] > 0:  # stale roots are removed for good
-        key = hk[s0]
-        if ver[key >> _SHIFT] == (key & _VMASK):
-            break
-        n = hn[r] - 1
-        hn[r] = n
+    # (Loops without `break` and one return: numba then prunes the
+    # reference counting of the array arguments; see `_ang6`.)
+    n = hn[r]
+    while n > 0 and ver[hk[s0] >> _SHIFT] != (hk[s0] & _VMASK):  # stale roots go for good
+        n -= 1
         if n > 0:
             ha[s0] = ha[s0 + n]
             hk[s0] = hk[s0 + n]
             _hsift_down(ha, hk, s0, n, 0)
-    n = hn[r]
+    hn[r] = n
     bd = -np.inf
     bn = -1
-    if n == 0:
-        return bd, bn, 0
-    astop = np.inf
     visits = 0
-    m = 1
-    aa[0] = ha[s0]
-    ai[0] = 0
-    while m > 0:
-        if aa[0] > astop:
-            break
+    astop = np.inf
+    m = 0
+    if n > 0:
+        m = 1
+        aa[0] = ha[s0]
+        ai[0] = 0
+    while m > 0 and aa[0] <= astop:
         i = ai[0]
         m -= 1
         if m > 0:
@@ -492,8 +486,7 @@ def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
             if bn < 0 or _better(d, min(r, y), max(r, y), bd, min(r, bn), max(r, bn)):
                 bd = d
                 bn = y
-                t = bd - _DOT_MARGIN
-                astop = _acos_or_pi(t) + drift + _ANG_MARGIN
+                astop = _acos_above(bd - _DOT_MARGIN) + drift + _ANG_MARGIN
         c = 2 * i + 1
         if c < n:
             aa[m] = ha[s0 + c]
@@ -508,24 +501,26 @@ def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
     return bd, bn, visits
 
 
-@njit(cache=True)
-def _acos_or_pi(t):
-    """``acos(t)`` for t > -1, else pi (a scalar function: see `_ang6`)."""
-    return math.acos(t) if t > -1.0 else math.pi
+@njit(cache=True, error_model="numpy")
+def _acos_above(t):
+    """An upper bound on ``acos(t)`` (pi for t <= -1), within 0.1% of it
+    below 30 degrees, from arithmetic and a square root only: `_query`
+    then calls no library function, whose array arguments numba would
+    reference-count on every call.
 
-
-@njit(cache=True)
-def _refresh(r, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift):
-    """Exact best owned pair of r, rebuilding its heap first when that pays."""
-    drift = _ang(ref, r, N, r, unoriented)
-    if drift > max_drift or work[r] > 2 * hlive[r] + 32 or hn[r] > 2 * hlive[r] + 32:
-        _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented)
-        hlive[r] = hn[r]
-        work[r] = 0
-        drift = 0.0
-    bd, bn, visits = _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai)
-    work[r] += visits
-    return bd, bn
+    ``acos(t) = 2 asin(y)`` with ``y = sqrt((1 - t) / 2)``, and ``asin(y) =
+    y + y^3/6 + 3y^5/40 + ...`` has every coefficient after the first at
+    most 1/6, so ``asin(y) <= y + y^3 / (6 (1 - y^2))``. (numpy's error
+    model: the divisor is at least 1.5, and a division that may raise would
+    put the reference counting back.)
+    """
+    if t <= -1.0:
+        return math.pi
+    y = math.sqrt(0.5 * (1.0 - t))
+    yy = y * y
+    if yy >= 0.75:
+        return math.pi
+    return min(math.pi, 2.0 * (y + y * yy / (6.0 * (1.0 - yy))))
 
 
 @njit(cache=True)
@@ -652,6 +647,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
         _sift_down(gk, glo, ghi, gr, gs, gn, i)
 
     cand = np.empty(k + 1, dtype=np.int64)  # distinct regions
+    todo = np.empty(k + 2, dtype=np.int64)  # regions whose best pair is recomputed
     merges = np.empty((max(k - 1, 0), 2), dtype=np.int64)
     mdots = np.empty(max(k - 1, 0))
     q = 0
@@ -782,11 +778,12 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
                     otop = _move_block(oa, ok, os0, on, oc, otop, a, nc)
             # Re-score the pairs of a with the candidates; the pairs with the
             # entries of a's kept heap keep their keys (the drift bound covers them).
+            nt = 0
             for ci in range(nc):
                 y = cand[ci]
                 stale = best_nb[y] >= 0 and _find(parent, best_nb[y]) == a
                 if valid[a] and _owns(size, a, y):
-                    ha[hs0[a] + hn[a]] = _ang(ref, a, N, y, unoriented)
+                    ha[hs0[a] + hn[a]] = _ang6(ref[a, 0], ref[a, 1], ref[a, 2], N[y, 0], N[y, 1], N[y, 2], unoriented)
                     hk[hs0[a] + hn[a]] = (y << _SHIFT) | ver[y]
                     hn[a] += 1
                     _hsift_up(ha, hk, hs0[a], hn[a] - 1)
@@ -815,7 +812,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
                     on[a] += 1
                     if hn[y] + 1 > hc[y]:
                         htop = _move_block(ha, hk, hs0, hn, hc, htop, y, hn[y] + 1)
-                    ha[hs0[y] + hn[y]] = _ang(ref, y, N, a, unoriented)
+                    ha[hs0[y] + hn[y]] = _ang6(ref[y, 0], ref[y, 1], ref[y, 2], N[a, 0], N[a, 1], N[a, 2], unoriented)
                     hk[hs0[y] + hn[y]] = (a << _SHIFT) | ver[a]
                     hn[y] += 1
                     _hsift_up(ha, hk, hs0[y], hn[y] - 1)
@@ -831,22 +828,34 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
                         continue
                 elif not stale:
                     continue
-                # y's best pair was with a's part: recompute it.
-                tick += 1
-                ybd, ybn = _refresh(y, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
+                # y's best pair was with a's part: recompute it (below).
+                todo[nt] = y
+                nt += 1
+            if valid[a]:
+                todo[nt] = a
+                nt += 1
+            # The exact best owned pair of each region to refresh, its heap
+            # rebuilt first when that pays. Written out here rather than as
+            # a helper, which would take a dozen arrays across a library
+            # call (see `_ang6`); the order of the refreshes changes nothing,
+            # since each reads and writes only its own region's heap and best.
+            for ti in range(nt):
+                y = todo[ti]
+                drift = _ang6(ref[y, 0], ref[y, 1], ref[y, 2], N[y, 0], N[y, 1], N[y, 2], unoriented)
+                if drift > max_drift or work[y] > 2 * hlive[y] + 32 or hn[y] > 2 * hlive[y] + 32:
+                    tick += 1
+                    _rebuild(y, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented)
+                    hlive[y] = hn[y]
+                    work[y] = 0
+                    drift = 0.0
+                ybd, ybn, visits = _query(y, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai)
+                work[y] += visits
                 best_d[y] = ybd
                 best_nb[y] = ybn
-                stamp[y] += 1
+                if y != a:
+                    stamp[y] += 1
                 if ybn >= 0:
                     gn = _push_region(gk, glo, ghi, gr, gs, gn, y, ybn, ybd, stamp[y])
-            if not valid[a]:
-                continue
-            tick += 1
-            bd, bn = _refresh(a, ha, hk, hs0, hn, hlive, work, N, ref, ver, mark, tick, unoriented, aa, ai, max_drift)
-            best_d[a] = bd
-            best_nb[a] = bn
-            if bn >= 0:
-                gn = _push_region(gk, glo, ghi, gr, gs, gn, a, bn, bd, stamp[a])
         if gn == 0:
             break
         if htop + want_h > ha.shape[0]:

@@ -285,12 +285,20 @@ def _order_from_keys(keys, shift, pbits, dots):
                         b -= 1
                     order[b + 1] = x
             else:
-                run = order[i:j].copy()
-                sub = np.argsort(-dots[run], kind="mergesort")
-                for a in range(j - i):
-                    order[i + a] = run[sub[a]]
+                _sort_run(order, i, j, dots)
         i = j
     return order
+
+
+@njit(cache=True)
+def _sort_run(order, i, j, dots):
+    """Stable sort of ``order[i:j]`` by decreasing dot (its own kernel: the
+    temporaries would otherwise cost reference counting on every step of
+    `_order_from_keys`' loop)."""
+    run = order[i:j].copy()
+    sub = np.argsort(-dots[run], kind="mergesort")
+    for a in range(j - i):
+        order[i + a] = run[sub[a]]
 
 
 # --------------------------------------------------------------------------
