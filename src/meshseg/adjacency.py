@@ -18,7 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ._prefetch import prefetch
+
 __all__ = ["Topology", "build_topology", "MAX_FACES"]
+
+# How far ahead the topology loops prefetch: vertices in `_edges_and_faces`,
+# faces in `_face_pairs`.
+PREFETCH_VERTICES = 8
+PREFETCH_FACES = 8
 
 # The largest mesh whose topology fits int32 indices: the vertex stars and
 # the edge-face lists hold up to 3 entries per face.
@@ -189,6 +196,12 @@ def _edges_and_faces(faces, offsets, star):
     buf_k = np.empty(cap, dtype=np.int64)
     order = np.empty(cap, dtype=np.int64)
     for a in range(n):
+        # The faces around a come from all over the face array: start
+        # loading those of a later vertex now.
+        if a + PREFETCH_VERTICES < n:
+            for i in range(offsets[a + PREFETCH_VERTICES], offsets[a + PREFETCH_VERTICES + 1]):
+                prefetch(faces, star[i])
+                prefetch(face_edges, star[i])
         # Every side (a, b) with b > a of the faces around a: (b, face, side).
         nb = 0
         for i in range(offsets[a], offsets[a + 1]):
@@ -278,20 +291,27 @@ def _shares_earlier_edge(face_edges, f, k, g):
 @njit(cache=True)
 def _face_pairs(face_edges, e_off, e_faces):
     m = face_edges.shape[0]
-    # Pass 1: count, so that non-manifold fans (k faces -> k(k-1)/2 pairs) fit.
-    total = 0
-    for f in range(m):
-        for k in range(3):
-            e = face_edges[f, k]
-            if e < 0:
-                continue
-            for i in range(e_off[e], e_off[e + 1]):
-                g = e_faces[i]
-                if g > f and not _shares_earlier_edge(face_edges, f, k, g):
-                    total += 1
-    pairs = np.empty((total, 2), dtype=np.int32)
+    # Room for every pair of faces on each edge (k faces -> k(k-1)/2 pairs):
+    # exact unless two faces share more than one edge, so one pass fills it.
+    upper = 0
+    for e in range(e_off.shape[0] - 1):
+        d = e_off[e + 1] - e_off[e]
+        upper += d * (d - 1) // 2
+    pairs = np.empty((upper, 2), dtype=np.int32)
     n = 0
     for f in range(m):
+        # The edges of a later face, then the face lists of a nearer one:
+        # start their loads now (edge ids come from all over the mesh).
+        if f + 2 * PREFETCH_FACES < m:
+            for k in range(3):
+                e = face_edges[f + 2 * PREFETCH_FACES, k]
+                if e >= 0:
+                    prefetch(e_off, e)
+        if f + PREFETCH_FACES < m:
+            for k in range(3):
+                e = face_edges[f + PREFETCH_FACES, k]
+                if e >= 0:
+                    prefetch(e_faces, e_off[e])
         start = n
         for k in range(3):
             e = face_edges[f, k]
@@ -311,4 +331,6 @@ def _face_pairs(face_edges, e_off, e_faces):
                 pairs[j + 1, 1] = pairs[j, 1]
                 j -= 1
             pairs[j + 1, 1] = x
+    if n < upper:
+        return pairs[:n].copy()
     return pairs
