@@ -61,6 +61,10 @@ angle order, i.e. from all over the mesh. So parent and parity share one
 word (``link = 2 * parent + parity``), a region's cone, size, hull slot and
 member-list tail share one 64-byte record, and the loop prefetches the
 links, records and member-list tails of the pairs `PREFETCH` steps ahead.
+No array is reallocated inside the loop and the helpers it calls on every
+step take scalars where they call into libm: numba's reference counting of
+an array (an atomic increment and decrement) is otherwise paid per step,
+which cost a fifth of the loop.
 """
 
 from __future__ import annotations
