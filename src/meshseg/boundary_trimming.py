@@ -34,13 +34,12 @@ and then, in this order:
    joins it (D8). Project extension: a small region with several
    neighbours joins the neighbour it shares the longest boundary with
    (ties: smaller id) among the neighbours that are not small themselves
-   and are *rough* (their own adjacent triangles are on average at least
-   ``ROUGH_ANGLE`` = 1 degree apart, i.e. a noisy surface); if there is no
-   such neighbour it stays. The roughness condition keeps clean CAD parts
-   exact: on a coarse CAD tessellation every small patch is within N edges
-   of its boundary, and without it the rule absorbed all 28 patches of the
-   MFCAD part 1-7-11-11-14-23 into one region; next to a plane (0 degrees)
-   a small region is never taken for noise by this rule. Reason: after stage 2 on the noisy box and
+   and are *noisy* (see "Noisy regions" below); if there is no such
+   neighbour it stays. The noise condition keeps clean CAD parts exact: on
+   a coarse CAD tessellation every small patch is within N edges of its
+   boundary, and without it the rule absorbed all 28 patches of the MFCAD
+   part 1-7-11-11-14-23 into one region; next to a clean surface, flat or
+   curved, a small region is never taken for noise by this rule. Reason: after stage 2 on the noisy box and
    icosahedron, most leftover regions are 1-5 triangles sitting on a
    crease or at a corner where 3-5 true faces meet, or pairs of tiny
    regions forming one island; their boundaries are too jagged for Eq. 4
@@ -69,6 +68,51 @@ and then, in this order:
    enclosed between the detour and the path (a flood fill that crosses
    neither) move to the other region.
 
+Both rules move triangles between two regions only where `_may_trim`
+allows it: when their normals agree within ``SAME_ANGLE`` (1 degree), or
+when neither is clean and at least one is noisy. A D8 island next to a
+clean surface, and a crease between clean surfaces, stay.
+
+**Noisy regions (project decision, beyond the paper).** Whether a surface
+is noisy is judged per triangle, on the mesh's own face normals (not the
+filtered ones of `normal_smoothing`: noise is a property of the surface,
+and the filter hides it while leaving the stage-1 fragments). A
+non-degenerate triangle with at least two own neighbours (across a
+manifold edge, same region, not degenerate) is *noisy* when both
+
+(a) every own neighbour's normal is at least ``NOISE_ANGLE`` (1 degree)
+    from its own, and
+(b) its normal is at least ``NOISE_ANGLE`` from the linear interpolation
+    of its own neighbours' normals at its centroid (on the line through
+    the two neighbours' centroids, or by barycentric coordinates in the
+    triangle of the three, the centroid projected into its plane).
+
+(b) is a second difference of the normal field: a smooth surface's normals
+are locally linear in position (exactly so on a cylinder or a sphere), so
+it is ~0 on a finely meshed curved surface and about the noise itself on a
+noisy one. (a) covers CAD tessellations, whose normals are piecewise
+constant: on a faceted cylinder (b) sees the facet steps, but every
+triangle there has a neighbour in its own plane (the other half of its
+facet). A region with at least ``MIN_FACES`` (10) judged triangles is
+noisy when at least half of them are (their median disagreement is at
+least 1 degree), *clean* otherwise; with fewer it is too small to tell.
+The counts are integers, so the verdict does not depend on any summation
+order. Measured per region (30 triangles or more) after stage 2 on the CAD
+parts of `benchmarks/quality.py`, the median is 0-0.9 degrees on every
+clean CAD tessellation (flat, cylindrical, conical, strip and fan
+tessellations), 1.2-9 degrees at noise X = 5-10 % of the edge length
+(most regions 0.5-0.9 at X = 2, where stage 1 makes almost no
+fragments). A curved surface meshed so coarsely that one triangle spans a
+large part of its radius looks noisy too (small holes of the remeshed
+`featuretype` part: 2-6 degrees without noise). The earlier test, a mean
+dihedral angle of at least 1 degree, called every curved region rough,
+clean or not, and let trimming absorb the small features around it: on
+the clean Fusion 360 part 24013 (stage 2: 65 regions, the truth) it left
+35, now 65. Ten judged triangles are needed for a verdict because a clean
+verdict vetoes trimming: with three, as the earlier test had, a 5-triangle
+noise fragment is sometimes called clean and stays (6 of them on the
+1.31M-triangle noisy sphere of `benchmarks/bench_engine.py`).
+
 Within a pass, changes are applied in the fixed order above; a change whose
 vertices were touched by an earlier change of the same pass waits for the
 next pass, so a pass always works on up-to-date boundaries. A removal is
@@ -89,11 +133,13 @@ the detour's length and do not queue a vertex whose distance plus its
 straight line to the target reaches that bound (such a vertex can be
 neither on the path found nor the predecessor of one of its vertices).
 What does not change between passes (edge lengths, face normals and
-areas, pair angles, the vertex adjacency with per-slot edge lengths and
+areas, centroids, the vertex adjacency with per-slot edge lengths and
 faces) is computed once per call. After the first pass, only the previous
 boundary edges and the edges at vertices of moved faces are classified,
-and only the regions with a face at such a vertex get their roughness and
-normal recomputed (the same sums in the same order). The final split into
+only the triangles at such a vertex are judged again (a triangle whose
+label or neighbour's label changed has one), and only the regions with a
+face at such a vertex get their noise verdict and normal recomputed (the
+same sums in the same order). The final split into
 connected regions (`meshseg.labels.split_connected`, one union-find
 kernel) only splits input regions that were not connected.
 
@@ -420,14 +466,22 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     order = check_positive_int(trim_order, "trim_order")
     lab = check_labels(labels, f.shape[0])
     topo = _topology(f, v.shape[0], topology)
-    return _trim_validated(v, f, lab, angle, order, topo, face_geometry(v, f))
+    geometry = face_geometry(v, f)
+    return _trim_validated(v, f, lab, angle, order, topo, geometry, geometry[0])
 
 
-def _trim_validated(v, f, labels, angle, order, topo, geometry):
-    """`trim_boundaries` on validated input, with the faces' `face_geometry`."""
+def _trim_validated(v, f, labels, angle, order, topo, geometry, plain_normals=None):
+    """`trim_boundaries` on validated input, with the faces' `face_geometry`.
+
+    `geometry` holds the normals the stages compare (filtered ones with
+    `normal_smoothing`); noise is judged on `plain_normals`, the mesh's own
+    face normals (computed here when not given).
+    """
+    if plain_normals is None:
+        plain_normals = face_geometry(v, f)[0]
     # Compact ids in the order of the input ids (not of the faces), so that
     # the order regions are visited in does not depend on the face order.
-    lab = _trim_passes(v, f, _compact_ids(labels), angle, order, topo, geometry)
+    lab = _trim_passes(v, f, _compact_ids(labels), angle, order, topo, geometry, plain_normals)
     # The passes' arrays are freed by now: the split does not add to the peak.
     return split_connected(lab, topo.face_pairs)
 
@@ -437,7 +491,7 @@ def _trim_validated(v, f, labels, angle, order, topo, geometry):
 MAX_EDGES = (2**31 - 2) // 2
 
 
-def _trim_passes(v, f, lab, angle, order, topo, geometry):
+def _trim_passes(v, f, lab, angle, order, topo, geometry, plain_normals):
     """The trimming passes on compact ids; returns the labels (not yet split)."""
     if topo.edges.shape[0] > MAX_EDGES or topo.face_pairs.shape[0] >= 2**31:
         raise ValueError(
@@ -446,17 +500,14 @@ def _trim_passes(v, f, lab, angle, order, topo, geometry):
         )
     n = v.shape[0]
     normals, areas, degenerate = geometry
-    fp = topo.face_pairs
-    vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, pair_angle, pair_off = (
-        _prepare(v, topo.edges, topo.edge_face_offsets, topo.edge_faces, fp, normals, areas, degenerate)
+    vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces = _prepare(
+        v, topo.edges, topo.edge_face_offsets, topo.edge_faces
     )
     vadj = (vadj_off, vadj_nbr, vadj_edge)
     work = _Work(n, f.shape[0], topo.edges.shape[0])
     cos_limit = -math.cos(math.radians(angle))
-    # The dots as `pair_dots` evaluates them; numpy's arccos (not libm's).
-    np.clip(pair_angle, -1.0, 1.0, out=pair_angle)
-    np.arccos(pair_angle, out=pair_angle)
-    np.degrees(pair_angle, out=pair_angle)
+    noise_args = (_corner_sums(v, topo.faces), topo.face_edges, topo.edge_face_offsets,
+                  topo.edge_faces, plain_normals, degenerate, COS_NOISE)
     # Walk records of the previous pass, found by their first directed edge.
     walk_at = -np.ones(2 * topo.edges.shape[0], dtype=np.int32)  # record ids < 2**31
     prev = _no_walks()
@@ -482,17 +533,18 @@ def _trim_passes(v, f, lab, angle, order, topo, geometry):
         on_boundary[scratch.bverts] = True  # the chain vertices
         reg_off, reg_faces = _group_faces(lab, k)
         if stale is None:
-            rough = _rough_regions(lab, topo.face_pairs, pair_angle, k)
+            states = _face_states(lab, *noise_args)
+            noisy = _noise_kernel(lab, states, k)
             rn = _region_normals(lab, normals, areas, k)
         else:
-            # Only regions with faces at moved faces' vertices changed; the
+            # Only regions with faces at moved faces' vertices changed (a
+            # face whose neighbour moved shares two vertices with it); the
             # others keep their values (the same sums, in the same order).
-            rough, rn = rough[:k], rn[:k]
-            _update_region_stats(stale, reg_off, reg_faces, lab, normals, areas, pair_off,
-                                 topo.face_pairs, pair_angle, ROUGH_ANGLE, rough, rn)
+            noisy, rn = noisy[:k], rn[:k]
+            _update_region_stats(stale, reg_off, reg_faces, lab, normals, areas, states, noisy, rn)
         work.dirty[:] = False
         changed = _trim_pass(
-            rough, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
+            noisy, rn, v, topo.faces, lab, topo.face_edges, topo.edge_face_offsets, topo.edge_faces,
             vadj[0], vadj[1], vadj[2], slot_len, slot_faces, coff, cverts, cedges, cpair, seg,
             cyclic, pred,
             nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces, order, cos_limit,
@@ -505,6 +557,7 @@ def _trim_passes(v, f, lab, angle, order, topo, geometry):
             break
         on_boundary[scratch.bverts] = False
         stale = _stale_regions(work.dirty, topo.vertex_face_offsets, topo.vertex_faces, lab, k)
+        _refresh_states(work.dirty, topo.vertex_face_offsets, topo.vertex_faces, states, lab, *noise_args)
         candidates = _candidate_edges(bedges, work.dirty, vadj[0], vadj[2], topo.edges.shape[0])
         old_keys = prev[-1]
         walk_at[old_keys[old_keys >= 0]] = -1
@@ -519,22 +572,14 @@ def _trim_passes(v, f, lab, angle, order, topo, geometry):
 # Python-side helpers
 # ----------------------------------------------------------------------------
 
-ROUGH_ANGLE = 1.0
-COS_SAME = math.cos(math.radians(ROUGH_ANGLE))
-MIN_PAIRS = 3
-
-
-def _rough_regions(labels, face_pairs, pair_angle, k):
-    """(k,) int8: 1 for regions whose mean dihedral angle between adjacent
-    own triangles is at least `ROUGH_ANGLE` degrees (a noisy surface), 0
-    for clean ones, -1 for regions with fewer than `MIN_PAIRS` such pairs
-    (too small to tell).
-
-    Trimming does not move triangles across a crease next to a clean
-    patch (`_may_trim`): a CAD plane (0 degrees) keeps its exact boundary
-    and its small neighbours, which are features, not noise.
-    """
-    return _rough_kernel(labels, face_pairs, pair_angle, k, ROUGH_ANGLE)
+NOISE_ANGLE = 1.0
+"""Per-triangle disagreement, in degrees, at which a triangle counts as noisy (`_face_noise`)."""
+COS_NOISE = math.cos(math.radians(NOISE_ANGLE))
+MIN_FACES = 10
+"""A region with fewer judged triangles is too small to tell (`_noise_flag`)."""
+SAME_ANGLE = 1.0
+"""Regions whose normals agree within this many degrees may always trade triangles."""
+COS_SAME = math.cos(math.radians(SAME_ANGLE))
 
 
 def _region_normals(labels, normals, areas, k):
@@ -564,15 +609,13 @@ def _region_normals_kernel(labels, normals, areas, k):
 
 
 @njit(cache=True)
-def _prepare(v, edges, e_off, e_faces, face_pairs, normals, areas, degenerate):
+def _prepare(v, edges, e_off, e_faces):
     """Stage 3's per-mesh arrays in one compiled call: vertex adjacency,
-    edge and slot data, pair dots, pair offsets."""
+    edge and slot data."""
     vadj_off, vadj_nbr, vadj_edge = _vertex_adjacency(edges, v.shape[0])
     edge_len = _edge_lengths(v, edges)
     slot_len, slot_faces = _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces)
-    dots = _pair_dots_masked(normals, face_pairs, degenerate)
-    pair_off = _first_face_offsets(face_pairs, normals.shape[0])
-    return vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces, dots, pair_off
+    return vadj_off, vadj_nbr, vadj_edge, edge_len, slot_len, slot_faces
 
 
 def _compact_ids(lab):
@@ -607,66 +650,169 @@ def _edge_lengths(vertices, edges):
 
 
 @njit(cache=True)
-def _pair_dots_masked(normals, pairs, degenerate):
-    """`pair_dots` of the face pairs, NaN where a face is degenerate."""
-    out = np.empty(pairs.shape[0], dtype=np.float64)
-    for i in range(pairs.shape[0]):
-        a = pairs[i, 0]
-        b = pairs[i, 1]
-        if degenerate[a] or degenerate[b]:
-            out[i] = np.nan
-        else:
-            out[i] = (normals[a, 0] * normals[b, 0] + normals[a, 1] * normals[b, 1]
-                      + normals[a, 2] * normals[b, 2])
-    return out
-
-
-@njit(cache=True)
-def _may_trim(rough, rn, r, s):
+def _may_trim(noisy, rn, r, s):
     """Whether trimming may move triangles between regions r and s.
 
-    Yes between regions whose normals agree within `ROUGH_ANGLE` (nothing
-    there to keep); otherwise no when either side is a clean patch (its
-    boundary is an exact crease), yes when at least one side is rough and
-    the other rough or too small to tell.
+    Yes between regions whose normals agree within `SAME_ANGLE` (nothing
+    there to keep); otherwise no when either side is a clean surface (its
+    boundary is a feature), yes when at least one side is noisy and the
+    other noisy or too small to tell.
     """
     d = rn[r, 0] * rn[s, 0] + rn[r, 1] * rn[s, 1] + rn[r, 2] * rn[s, 2]
     if d >= COS_SAME:
         return True
-    if rough[r] == 0 or rough[s] == 0:
-        return False  # a clean patch on either side
-    return rough[r] == 1 or rough[s] == 1
+    if noisy[r] == 0 or noisy[s] == 0:
+        return False  # a clean surface on either side
+    return noisy[r] == 1 or noisy[s] == 1
 
 
 @njit(cache=True)
-def _rough_kernel(labels, face_pairs, pair_angle, k, rough_angle):
-    # Sums in pair order, as ``np.bincount`` does, so the means are the same
-    # to the last bit.
-    total = np.zeros(k, dtype=np.float64)
-    count = np.zeros(k, dtype=np.int64)
-    for i in range(face_pairs.shape[0]):
-        a = labels[face_pairs[i, 0]]
-        if a == labels[face_pairs[i, 1]] and not np.isnan(pair_angle[i]):
-            total[a] += pair_angle[i]
-            count[a] += 1
-    rough = np.zeros(k, dtype=np.int8)
+def _face_noise(f, labels, csum, face_edges, e_off, e_faces, normals, degenerate, cos_noise):
+    """Whether face `f` looks noisy within its region: 0 not judged, 1 no, 2 yes.
+
+    Judged are non-degenerate faces with at least two *own* neighbours
+    (across a manifold edge, same label, not degenerate). The face is noisy
+    when both (a) every own neighbour's normal is at least ``NOISE_ANGLE``
+    from its own (no neighbour continues its plane: on a CAD tessellation
+    of a curved surface the other half of the facet does) and (b) its
+    normal is at least ``NOISE_ANGLE`` from the linear interpolation of the
+    own neighbours' normals at its centroid (along the line through two
+    neighbours' centroids, or by barycentric coordinates in the triangle of
+    three; a smooth surface's normals are locally linear, so this second
+    difference is ~0 on a fine curved mesh and about the noise on a noisy
+    one). A face whose neighbours' centroids coincide or are collinear is
+    not judged. ``ang >= NOISE_ANGLE`` is evaluated as ``dot <= cos``.
+    """
+    if degenerate[f]:
+        return 0
+    r = labels[f]
+    g0 = -1
+    g1 = -1
+    g2 = -1
+    cnt = 0
+    for j in range(3):
+        e = face_edges[f, j]
+        if e < 0 or e_off[e + 1] - e_off[e] != 2:
+            continue
+        g = e_faces[e_off[e]]
+        if g == f:
+            g = e_faces[e_off[e] + 1]
+        if labels[g] != r or degenerate[g]:
+            continue
+        if cnt == 0:
+            g0 = g
+        elif cnt == 1:
+            g1 = g
+        else:
+            g2 = g
+        cnt += 1
+    if cnt < 2:
+        return 0
+    n0 = normals[f, 0]
+    n1 = normals[f, 1]
+    n2 = normals[f, 2]
+    # (a) no own neighbour within NOISE_ANGLE
+    for g in (g0, g1, g2):
+        if g >= 0 and n0 * normals[g, 0] + n1 * normals[g, 1] + n2 * normals[g, 2] > cos_noise:
+            return 1  # a neighbour continues its plane: not noisy, whatever (b) says
+    # Centroids times 3 (the factor cancels in the interpolation weights).
+    p0, p1, p2 = csum[f, 0], csum[f, 1], csum[f, 2]
+    a0, a1, a2 = csum[g0, 0], csum[g0, 1], csum[g0, 2]
+    b0, b1, b2 = csum[g1, 0], csum[g1, 1], csum[g1, 2]
+    if cnt == 2:
+        d0 = b0 - a0
+        d1 = b1 - a1
+        d2 = b2 - a2
+        ll = d0 * d0 + d1 * d1 + d2 * d2
+        if ll == 0.0:
+            return 0
+        t = ((p0 - a0) * d0 + (p1 - a1) * d1 + (p2 - a2) * d2) / ll
+        w0 = 1.0 - t
+        s0 = w0 * normals[g0, 0] + t * normals[g1, 0]
+        s1 = w0 * normals[g0, 1] + t * normals[g1, 1]
+        s2 = w0 * normals[g0, 2] + t * normals[g1, 2]
+    else:
+        # Barycentric coordinates of p (projected) in the triangle a b c.
+        c0, c1, c2 = csum[g2, 0], csum[g2, 1], csum[g2, 2]
+        m0, m1, m2 = _cross(b0 - a0, b1 - a1, b2 - a2, c0 - a0, c1 - a1, c2 - a2)
+        mm = m0 * m0 + m1 * m1 + m2 * m2
+        if mm == 0.0:
+            return 0
+        x0, x1, x2 = _cross(b0 - p0, b1 - p1, b2 - p2, c0 - p0, c1 - p1, c2 - p2)
+        wa = (x0 * m0 + x1 * m1 + x2 * m2) / mm
+        x0, x1, x2 = _cross(c0 - p0, c1 - p1, c2 - p2, a0 - p0, a1 - p1, a2 - p2)
+        wb = (x0 * m0 + x1 * m1 + x2 * m2) / mm
+        wc = 1.0 - wa - wb
+        s0 = wa * normals[g0, 0] + wb * normals[g1, 0] + wc * normals[g2, 0]
+        s1 = wa * normals[g0, 1] + wb * normals[g1, 1] + wc * normals[g2, 1]
+        s2 = wa * normals[g0, 2] + wb * normals[g1, 2] + wc * normals[g2, 2]
+    # (b) angle(n, s) >= NOISE_ANGLE, as n . s <= cos * |s| (a vanishing s counts).
+    ls = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    off = n0 * s0 + n1 * s1 + n2 * s2 <= cos_noise * ls
+    return 2 if off else 1
+
+
+@njit(cache=True)
+def _corner_sums(vertices, faces):
+    """(m, 3) sums of each face's corners (three times its centroid)."""
+    out = np.empty((faces.shape[0], 3))
+    for f in range(faces.shape[0]):
+        for i in range(3):
+            out[f, i] = vertices[faces[f, 0], i] + vertices[faces[f, 1], i] + vertices[faces[f, 2], i]
+    return out
+
+
+@njit(cache=True)
+def _cross(x0, x1, x2, y0, y1, y2):
+    return x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+
+
+@njit(cache=True)
+def _noise_flag(judged, noisy):
+    """-1: fewer than `MIN_FACES` judged faces; 1: at least half of them noisy; else 0."""
+    if judged < MIN_FACES:
+        return -1
+    return 1 if 2 * noisy >= judged else 0
+
+
+@njit(cache=True)
+def _face_states(labels, csum, face_edges, e_off, e_faces, normals, degenerate, cos_noise):
+    """(m,) int8 `_face_noise` of every face."""
+    out = np.empty(labels.shape[0], dtype=np.int8)
+    for f in range(labels.shape[0]):
+        out[f] = _face_noise(f, labels, csum, face_edges, e_off, e_faces, normals, degenerate,
+                             cos_noise)
+    return out
+
+
+@njit(cache=True)
+def _refresh_states(dirty, vf_off, vf, states, labels, csum, face_edges, e_off, e_faces, normals,
+                    degenerate, cos_noise):
+    """Recompute the states of the faces at `dirty` vertices: every face that
+    changed label or has a neighbour that did (it shares two vertices with it)."""
+    for v in range(dirty.shape[0]):
+        if dirty[v]:
+            for i in range(vf_off[v], vf_off[v + 1]):
+                f = vf[i]
+                states[f] = _face_noise(f, labels, csum, face_edges, e_off, e_faces, normals,
+                                        degenerate, cos_noise)
+
+
+@njit(cache=True)
+def _noise_kernel(labels, states, k):
+    """(k,) int8 noise flags of the regions (`_noise_flag` of their faces' states)."""
+    judged = np.zeros(k, dtype=np.int64)
+    hits = np.zeros(k, dtype=np.int64)
+    for f in range(labels.shape[0]):
+        x = states[f]
+        if x > 0:
+            judged[labels[f]] += 1
+            if x == 2:
+                hits[labels[f]] += 1
+    out = np.empty(k, dtype=np.int8)
     for r in range(k):
-        if count[r] < MIN_PAIRS:
-            rough[r] = -1  # too few adjacent own triangles to tell
-        elif total[r] / count[r] >= rough_angle:
-            rough[r] = 1
-    return rough
-
-
-@njit(cache=True)
-def _first_face_offsets(pairs, m):
-    """CSR offsets of the face pairs by first face (they are sorted by it)."""
-    off = np.zeros(m + 1, dtype=np.int32)  # a mesh has fewer than 2**31 face pairs
-    for i in range(pairs.shape[0]):
-        off[pairs[i, 0] + 1] += 1
-    for f in range(m):
-        off[f + 1] += off[f]
-    return off
+        out[r] = _noise_flag(judged[r], hits[r])
+    return out
 
 
 @njit(cache=True)
@@ -681,19 +827,18 @@ def _stale_regions(dirty, vf_off, vf, labels, k):
 
 
 @njit(cache=True)
-def _update_region_stats(stale, reg_off, reg_faces, labels, normals, areas, pair_off, pairs,
-                         pair_angle, rough_angle, rough, rn):
-    """Recompute `rough` and `rn` of the `stale` regions in place.
+def _update_region_stats(stale, reg_off, reg_faces, labels, normals, areas, states, noisy, rn):
+    """Recompute `noisy` and `rn` of the `stale` regions in place.
 
-    A region's faces ascending and each face's pairs ascending visit its
-    pairs in pair order and its faces in face order: the sums are those of
-    `_rough_kernel` and `_region_normals_kernel` bit for bit.
+    A region's faces ascending visit its faces in face order: the normal
+    sums are those of `_region_normals_kernel` bit for bit, and the noise
+    counts (integers) those of `_noise_kernel`.
     """
-    for r in range(rough.shape[0]):
+    for r in range(noisy.shape[0]):
         if not stale[r]:
             continue
-        total = 0.0
-        count = 0
+        judged = 0
+        hits = 0
         s0 = 0.0
         s1 = 0.0
         s2 = 0.0
@@ -703,16 +848,12 @@ def _update_region_stats(stale, reg_off, reg_faces, labels, normals, areas, pair
             s0 += a * normals[f, 0]
             s1 += a * normals[f, 1]
             s2 += a * normals[f, 2]
-            for p in range(pair_off[f], pair_off[f + 1]):
-                if labels[pairs[p, 1]] == r and not np.isnan(pair_angle[p]):
-                    total += pair_angle[p]
-                    count += 1
-        if count < MIN_PAIRS:
-            rough[r] = -1
-        elif total / count >= rough_angle:
-            rough[r] = 1
-        else:
-            rough[r] = 0
+            x = states[f]
+            if x > 0:
+                judged += 1
+                if x == 2:
+                    hits += 1
+        noisy[r] = _noise_flag(judged, hits)
         ln = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
         if ln > 0:
             rn[r, 0] = s0 / ln
@@ -1746,7 +1887,7 @@ def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_n
 
 
 @njit(cache=True)
-def _absorb_small(rough, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
+def _absorb_small(noisy, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
                   order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp, reach,
                   tmark, tdist, tqueue, touch, clock):
     """Small regions join a neighbour (D8, extended). Returns the number absorbed.
@@ -1791,11 +1932,11 @@ def _absorb_small(rough, rn, faces, labels, nb_off, nb_ids, on_border, on_bounda
             continue
         s = -1
         if nb_off[r + 1] - nb_off[r] == 1:
-            if _may_trim(rough, rn, r, nb_ids[nb_off[r]]):
+            if _may_trim(noisy, rn, r, nb_ids[nb_off[r]]):
                 s = nb_ids[nb_off[r]]
         else:
             for i in range(nb_off[r], nb_off[r + 1]):
-                if not small[nb_ids[i]] and rough[nb_ids[i]] == 1:
+                if not small[nb_ids[i]] and noisy[nb_ids[i]] == 1:
                     s = nb_ids[i]
                     break
         if s < 0 or gone[s]:
@@ -1875,7 +2016,7 @@ def _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po, plen, 
 
 
 @njit(cache=True)
-def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
+def _trim_pass(noisy, rn, vertices, faces, labels, face_edges, e_off, e_faces, vadj_off, vadj_nbr,
                vadj_edge, slot_len, slot_faces, coff, cverts, cedges, cpair, seg, cyclic, pred,
                nb_off, nb_ids,
                on_border, on_boundary, reg_off, reg_faces, order, cos_limit, dirty, vmark, vdist,
@@ -1897,7 +2038,7 @@ def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, v
     margin), fails the same way: it is skipped and inherits the record.
     """
     reach = order + 3
-    changed = _absorb_small(rough, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
+    changed = _absorb_small(noisy, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off,
                             reg_faces, order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue,
                             rmark, stamp, reach, tmark, tdist, tqueue, touch, clock)
     nc = cpair.shape[0]
@@ -1906,7 +2047,7 @@ def _trim_pass(rough, rn, vertices, faces, labels, face_edges, e_off, e_faces, v
         rb = cpair[c, 1]
         if ra < 0:
             continue
-        if not _may_trim(rough, rn, ra, rb):
+        if not _may_trim(noisy, rn, ra, rb):
             continue  # a crease between clean patches is a feature, not noise
         o = coff[c]
         length = coff[c + 1] - o - 1
