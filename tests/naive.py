@@ -184,3 +184,78 @@ def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhoo
                 nxt[i] = total / length
         cur = nxt
     return cur
+
+
+def noisy_regions(vertices, faces, labels, normals, degenerate, noise_angle=1.0, min_faces=10):
+    """Stage 3's noise verdict per region by its definition (docs/ALGORITHM.md, stage 3).
+
+    Own neighbours by comparing the sides of every pair of faces (an edge
+    with exactly two faces), tested in the order of the face's sides
+    (corners ``k``, ``k + 1``), as the definition's interpolation is
+    written. Returns (k,) int: 1 noisy, 0 clean, -1 too small to tell.
+    """
+    vertices = np.asarray(vertices, float)
+    faces = np.asarray(faces)
+    labels = np.asarray(labels)
+    cos_t = math.cos(math.radians(noise_angle))
+    on_edge = {}
+    for i, f in enumerate(faces.tolist()):
+        for k in range(3):
+            a, b = f[k], f[(k + 1) % 3]
+            on_edge.setdefault((min(a, b), max(a, b)), []).append(i)
+    csum = [[float(vertices[f[0], i] + vertices[f[1], i] + vertices[f[2], i]) for i in range(3)] for f in faces]
+
+    def dot(x, y):
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    def cross(x, y):
+        return [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
+
+    def sub(x, y):
+        return [x[0] - y[0], x[1] - y[1], x[2] - y[2]]
+
+    judged, hits = {}, {}
+    for i, f in enumerate(faces.tolist()):
+        if degenerate[i]:
+            continue
+        own = []
+        for k in range(3):
+            a, b = f[k], f[(k + 1) % 3]
+            fs = on_edge[(min(a, b), max(a, b))]
+            if len(fs) != 2:
+                continue
+            g = fs[0] if fs[1] == i else fs[1]
+            if labels[g] == labels[i] and not degenerate[g]:
+                own.append(g)
+        if len(own) < 2:
+            continue
+        n = list(normals[i])
+        far = all(dot(n, list(normals[g])) <= cos_t for g in own)
+        p = csum[i]
+        q = [csum[g] for g in own]
+        if len(own) == 2:
+            d = sub(q[1], q[0])
+            ll = dot(d, d)
+            if ll == 0.0:
+                continue
+            t = dot(sub(p, q[0]), d) / ll
+            w = [1.0 - t, t]
+        else:
+            m = cross(sub(q[1], q[0]), sub(q[2], q[0]))
+            mm = dot(m, m)
+            if mm == 0.0:
+                continue
+            wa = dot(cross(sub(q[1], p), sub(q[2], p)), m) / mm
+            wb = dot(cross(sub(q[2], p), sub(q[0], p)), m) / mm
+            w = [wa, wb, 1.0 - wa - wb]
+        s = [sum(w[j] * normals[own[j], c] for j in range(len(own))) for c in range(3)]
+        off = dot(n, s) <= cos_t * math.sqrt(dot(s, s))
+        r = int(labels[i])
+        judged[r] = judged.get(r, 0) + 1
+        hits[r] = hits.get(r, 0) + int(far and off)
+    k = int(labels.max()) + 1
+    out = np.full(k, -1, dtype=np.int64)
+    for r in range(k):
+        if judged.get(r, 0) >= min_faces:
+            out[r] = 1 if 2 * hits[r] >= judged[r] else 0
+    return out

@@ -471,3 +471,129 @@ def test_clean_cad_patches_are_kept(stem):
     for lsc in (True, False):
         seg = segment(mesh.vertices, mesh.faces, lsc=lsc, region_angle=20.0)
         np.testing.assert_array_equal(seg.labels, truth)
+
+
+# ---------------------------------------------------------------------------
+# Noisy and clean regions (the noise verdict that gates trimming)
+
+
+def _noise_flags(v, f, lab):
+    from meshseg import boundary_trimming as bt
+    from meshseg.geometry import face_geometry
+
+    topo = build_topology(f, len(v))
+    n, _, dg = face_geometry(v, f)
+    states = bt._face_states(lab, bt._corner_sums(v, topo.faces), topo.face_edges,
+                             topo.edge_face_offsets, topo.edge_faces, n, dg, bt.COS_NOISE)
+    return bt._noise_kernel(lab, states, int(lab.max()) + 1), states, topo, n, dg
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(labelled_grids())
+def test_noise_verdict_matches_the_definition(case):
+    import naive
+    from meshseg.geometry import face_geometry
+
+    v, f, lab, _ = case
+    n, _, dg = face_geometry(v, f)
+    got, _, _, _, _ = _noise_flags(v, f, lab)
+    np.testing.assert_array_equal(got, naive.noisy_regions(v, f, lab, n, dg))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(labelled_grids(), st.integers(0, 2**32 - 1))
+def test_noise_states_refreshed_at_dirty_vertices_equal_fresh_ones(case, seed):
+    # Between passes only the faces at vertices of moved faces are judged
+    # again; that must give what judging every face gives.
+    from meshseg import boundary_trimming as bt
+
+    v, f, lab, _ = case
+    _, states, topo, n, dg = _noise_flags(v, f, lab)
+    rng = np.random.default_rng(seed)
+    moved = rng.choice(len(f), size=max(1, len(f) // 10), replace=False)
+    lab2 = lab.copy()
+    lab2[moved] = rng.integers(0, lab.max() + 1, moved.size)
+    dirty = np.zeros(len(v), dtype=bool)
+    dirty[f[moved].ravel()] = True
+    csum = bt._corner_sums(v, topo.faces)
+    args = (csum, topo.face_edges, topo.edge_face_offsets, topo.edge_faces, n, dg, bt.COS_NOISE)
+    bt._refresh_states(dirty, topo.vertex_face_offsets, topo.vertex_faces, states, lab2, *args)
+    np.testing.assert_array_equal(states, bt._face_states(lab2, *args))
+
+
+def _tube_with_boss(sections=48, rings=8, height=4.0, boss=0.25):
+    """Open cylinder of radius 1 (quads split in two), with one quad raised
+    by `boss` along its normal into a box-shaped boss (4 walls, top)."""
+    t = 2 * np.pi * np.arange(sections) / sections
+    z = np.linspace(0.0, height, rings + 1)
+    v = np.array([[math.cos(a), math.sin(a), h] for h in z for a in t])
+    vid = lambda i, j: j * sections + i % sections  # noqa: E731
+    faces, kind = [], []
+    bi, bj = sections // 2, rings // 2
+    for j in range(rings):
+        for i in range(sections):
+            a, b, c, d = vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j + 1)
+            if (i, j) == (bi, bj):
+                quad = (a, b, c, d)
+                continue
+            faces += [[a, b, c], [a, c, d]]
+            kind += ["side", "side"]
+    a, b, c, d = quad
+    out = np.cross(v[b] - v[a], v[d] - v[a])
+    out /= np.linalg.norm(out)
+    top = len(v) + np.arange(4)
+    v = np.vstack([v, v[list(quad)] + boss * out])
+    ta, tb, tc, td = top
+    faces += [[ta, tb, tc], [ta, tc, td]]
+    kind += ["top", "top"]
+    for k, (p, q) in enumerate(((a, b), (b, c), (c, d), (d, a))):
+        tp, tq = top[k], top[(k + 1) % 4]
+        faces += [[p, q, tq], [p, tq, tp]]
+        kind += [f"wall{k}", f"wall{k}"]
+    return v, np.array(faces, dtype=np.int64), np.array(kind)
+
+
+def test_small_boss_on_a_clean_cylinder_survives_trimming():
+    # Issue #5: the cylinder's side is curved (dihedral 7.5 degrees across
+    # its facets), which the mean-dihedral test took for noise, so the
+    # boss's five 2-triangle faces were absorbed into it. Every side
+    # triangle has a coplanar neighbour (its facet's other half): clean.
+    from meshseg import segment
+
+    v, f, kind = _tube_with_boss()
+    _, truth = np.unique(kind, return_inverse=True)
+    seg = segment(v, f, lsc=False)
+    assert seg.stage_region_counts["region_merging"] == 6
+    assert same_partition(seg.labels, truth)
+    flags, _, _, _, _ = _noise_flags(v, f, truth.astype(np.int64))
+    side = int(truth[np.flatnonzero(kind == "side")[0]])
+    assert flags[side] == 0
+
+
+def test_fragments_on_noisy_planes_are_still_absorbed():
+    # The six sides of a subdivided cube with strong noise (X = 15): stage 2
+    # leaves 140-180 fragments, trimming must remove every one of them.
+    from meshseg import segment
+
+    m = trimesh.creation.box()
+    v0, f = m.vertices, m.faces
+    for _ in range(4):
+        v0, f = trimesh.remesh.subdivide(v0, f)
+    v0, f = np.asarray(v0, float), np.asarray(f, np.int64)
+    _, sides = np.unique(np.round(face_normals_of(v0, f), 6), axis=0, return_inverse=True)
+    for seed in range(3):
+        v = _noisy(v0, f, 15, seed)
+        seg = segment(v, f, lsc=False)
+        stage2 = seg.stage_labels["region_merging"]
+        assert seg.stage_region_counts["region_merging"] > 100
+        flags, _, _, _, _ = _noise_flags(v, f, stage2)
+        for side in range(6):
+            largest = np.bincount(stage2[sides.reshape(-1) == side]).argmax()
+            assert flags[largest] == 1
+        assert seg.n_regions == 6
+        assert rand_index_error(v, f, seg.labels, sides.reshape(-1)) < 0.005
+
+
+def face_normals_of(v, f):
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
