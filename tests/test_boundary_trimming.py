@@ -554,7 +554,7 @@ def _tube_with_boss(sections=48, rings=8, height=4.0, boss=0.25):
 
 
 def test_small_boss_on_a_clean_cylinder_survives_trimming():
-    # Issue #5: the cylinder's side is curved (dihedral 7.5 degrees across
+    # Issue #5, D9: the cylinder's side is curved (dihedral 7.5 degrees across
     # its facets), which the mean-dihedral test took for noise, so the
     # boss's five 2-triangle faces were absorbed into it. Every side
     # triangle has a coplanar neighbour (its facet's other half): clean.

@@ -73,10 +73,10 @@ allows it: when their normals agree within ``SAME_ANGLE`` (1 degree), or
 when neither is clean and at least one is noisy. A D8 island next to a
 clean surface, and a crease between clean surfaces, stay.
 
-**Noisy regions (project decision, beyond the paper).** Whether a surface
-is noisy is judged per triangle, on the mesh's own face normals (not the
-filtered ones of `normal_smoothing`: noise is a property of the surface,
-and the filter hides it while leaving the stage-1 fragments). A
+**Noisy regions (D9, a project decision beyond the paper).** Whether a
+surface is noisy is judged per triangle, on the mesh's own face normals
+(not the filtered ones of `normal_smoothing`: noise is a property of the
+surface, and the filter hides it while leaving the stage-1 fragments). A
 non-degenerate triangle with at least two own neighbours (across a
 manifold edge, same region, not degenerate) is *noisy* when both
 
