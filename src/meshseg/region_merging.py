@@ -647,7 +647,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
         _sift_down(gk, glo, ghi, gr, gs, gn, i)
 
     cand = np.empty(k + 1, dtype=np.int64)  # distinct regions
-    todo = np.empty(k + 2, dtype=np.int64)  # regions whose best pair is recomputed
+    pending = np.empty(k + 2, dtype=np.int64)  # regions whose best pair is recomputed
     merges = np.empty((max(k - 1, 0), 2), dtype=np.int64)
     mdots = np.empty(max(k - 1, 0))
     q = 0
@@ -778,7 +778,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
                     otop = _move_block(oa, ok, os0, on, oc, otop, a, nc)
             # Re-score the pairs of a with the candidates; the pairs with the
             # entries of a's kept heap keep their keys (the drift bound covers them).
-            nt = 0
+            n_pending = 0
             for ci in range(nc):
                 y = cand[ci]
                 stale = best_nb[y] >= 0 and _find(parent, best_nb[y]) == a
@@ -829,18 +829,18 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
                 elif not stale:
                     continue
                 # y's best pair was with a's part: recompute it (below).
-                todo[nt] = y
-                nt += 1
+                pending[n_pending] = y
+                n_pending += 1
             if valid[a]:
-                todo[nt] = a
-                nt += 1
+                pending[n_pending] = a
+                n_pending += 1
             # The exact best owned pair of each region to refresh, its heap
             # rebuilt first when that pays. Written out here rather than as
             # a helper, which would take a dozen arrays across a library
             # call (see `_ang6`); the order of the refreshes changes nothing,
             # since each reads and writes only its own region's heap and best.
-            for ti in range(nt):
-                y = todo[ti]
+            for ti in range(n_pending):
+                y = pending[ti]
                 drift = _ang6(ref[y, 0], ref[y, 1], ref[y, 2], N[y, 0], N[y, 1], N[y, 2], unoriented)
                 if drift > max_drift or work[y] > 2 * hlive[y] + 32 or hn[y] > 2 * hlive[y] + 32:
                     tick += 1
