@@ -18,6 +18,7 @@ import naive
 from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
 from meshseg.labels import relabel_first_appearance
+import meshseg.region_merging as rm
 from meshseg.region_merging import region_merging_kernel
 
 
@@ -27,6 +28,16 @@ def run_both(v, f, labels, flip, unoriented):
     topo = build_topology(f, v.shape[0])
     h = region_merging_kernel(labels, topo.face_pairs, normals, areas, flip, unoriented)
     ref = naive.region_merging(labels, f, normals, areas, flip, unoriented)
+    # Without spare room every pool and heap must grow, between passes of
+    # the merge loop, many times: the merge sequence may not change.
+    saved = rm.ROOM
+    rm.ROOM = False
+    try:
+        tight = region_merging_kernel(labels, topo.face_pairs, normals, areas, flip, unoriented)
+    finally:
+        rm.ROOM = saved
+    np.testing.assert_array_equal(tight.merges, h.merges)
+    np.testing.assert_array_equal(tight.merge_dots, h.merge_dots)
     return h, ref
 
 

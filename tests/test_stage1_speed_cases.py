@@ -2,7 +2,8 @@
 
 `meshseg.triangle_merging` checks small regions member by member and builds
 hulls lazily (`MEMBERS_MAX`), prefetches ahead (`PREFETCH`), keeps hulls
-in a growing pool (`POOL_MIN`) and remembers rejections
+in a growing pool (`POOL_MIN`, `POOL_PER_FACE`; scratch room
+`SCRATCH_MIN`) and remembers rejections
 (`REMEMBER_REJECTIONS`). None of these may change a result: each test
 runs with the knobs at their extremes and compares with `naive`.
 """
@@ -42,12 +43,19 @@ KNOBS = [
 
 @contextmanager
 def knobs(members_max, prefetch, pool_min, memo):
-    saved = (tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS)
+    # A small pool_min also starts the pool and the scratch arrays at (almost)
+    # nothing, so that the loop must stop and grow them, again and again.
+    tight = pool_min < 8
+    saved = (tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS, tm.POOL_PER_FACE,
+             tm.SCRATCH_MIN)
     tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS = members_max, prefetch, pool_min, memo
+    if tight:
+        tm.POOL_PER_FACE, tm.SCRATCH_MIN = 0.0, 1
     try:
         yield
     finally:
-        tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS = saved
+        (tm.MEMBERS_MAX, tm.PREFETCH, tm.POOL_MIN, tm.REMEMBER_REJECTIONS, tm.POOL_PER_FACE,
+         tm.SCRATCH_MIN) = saved
 
 
 def noisy_sphere(subdivisions, x, seed):

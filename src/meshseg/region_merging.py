@@ -83,6 +83,9 @@ __all__ = ["RegionHierarchy", "region_merging_kernel", "NO_NORMAL_TOL"]
 NO_NORMAL_TOL = math.cos(math.radians(30.0))
 # A heap is re-keyed at its region's normal once that drifted this far (radians).
 _MAX_DRIFT = 0.05
+# Initial room of stage 2's pools and region heap beyond what the start
+# needs (False: none, so that every growth path runs; for tests).
+ROOM = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,6 +231,7 @@ def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
         unoriented,
         NO_NORMAL_TOL,
         _MAX_DRIFT,
+        ROOM,
     )
     return RegionHierarchy(base_labels=labels, merges=merges, merge_dots=dots)
 
@@ -536,7 +540,7 @@ def _push_region(hk, hlo, hhi, hr, hs, hn, r, y, d, st):
 
 
 @njit(cache=True)
-def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
+def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift, room):
     m = labels.shape[0]
     S = np.zeros((k, 3))
     A = np.zeros(k)
@@ -587,10 +591,12 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
         htop += hc[r]
         os0[r] = otop
         otop += oc[r]
-    ha = np.empty(2 * htop + 64)
-    hk = np.empty(2 * htop + 64, dtype=np.int64)
-    oa = np.zeros(2 * otop + 64)
-    ok = np.empty(2 * otop + 64, dtype=np.int64)
+    hsize = 2 * htop + 64 if room else htop + 1
+    osize = 2 * otop + 64 if room else otop + 1
+    ha = np.empty(hsize)
+    hk = np.empty(hsize, dtype=np.int64)
+    oa = np.zeros(osize)
+    ok = np.empty(osize, dtype=np.int64)
     hn[:] = 0
     on[:] = 0
     for i in range(rp.shape[0]):
@@ -620,7 +626,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift):
     best_nb = -np.ones(k, dtype=np.int64)
     stamp = np.zeros(k, dtype=np.int64)
     # Heap of regions keyed by their best owned pair (lazy deletion by stamp).
-    hcap = max(16, 2 * k)
+    hcap = max(16, 2 * k) if room else k + 1
     gk = np.empty(hcap)
     glo = np.empty(hcap, dtype=np.int64)
     ghi = np.empty(hcap, dtype=np.int64)

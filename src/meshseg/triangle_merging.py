@@ -87,8 +87,12 @@ __all__ = ["merge_triangles"]
 MEMBERS_MAX = 8
 # How many pairs ahead the merge loop prefetches.
 PREFETCH = 8
-# Initial hull pool rows (it grows when full).
+# Initial hull pool rows: at least this many, and `POOL_PER_FACE` a face
+# (it grows when full).
 POOL_MIN = 1024
+POOL_PER_FACE = 0.5
+# Initial scratch room, in points (it grows when short).
+SCRATCH_MIN = 64
 # Remember each region's last rejections (see the module docstring).
 REMEMBER_REJECTIONS = True
 
@@ -778,10 +782,10 @@ def _lsc_merge(normals, pairs, cos_t, theta, unoriented, use_hull, members_max=N
     ri = rec.view(np.int32)[:, 8:16]
     _init_records(normals, link, nxt, rf, ri)
     memo = REMEMBER_REJECTIONS and m < 2**30  # 2 * root + flip must fit an int32
-    pool = np.empty((max(POOL_MIN, m // 2) if use_hull else 1, 5))
+    pool = np.empty((max(POOL_MIN, int(POOL_PER_FACE * m)) if use_hull else 1, 5))
     roots, flip = _lsc_kernel(
         normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, memo, link, nxt, rf,
-        ri, pool
+        ri, pool, SCRATCH_MIN
     )
     return roots, flip
 
@@ -809,11 +813,11 @@ def _init_records(normals, link, nxt, rf, ri):
 @njit(cache=True)
 def _lsc_kernel(
     normals, pairs, cos_t, theta, unoriented, use_hull, members_max, prefetch, memo, link, nxt, rf, ri,
-    pool
+    pool, scratch
 ):
     m = normals.shape[0]
     top = 0
-    cap = 64
+    cap = max(scratch, 1)
     buf = np.empty((cap, 3))
     sx = np.empty(cap)
     sy = np.empty(cap)
