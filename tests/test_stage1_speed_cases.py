@@ -139,3 +139,23 @@ def test_flip_is_the_parity_to_the_region_root():
     for r in range(labels.max() + 1):
         n = s[labels == r]
         assert (n @ n.T).min() >= cos_t - 1e-12
+
+
+@PROPERTY
+@given(st.integers(0, 2**32 - 1), st.integers(1, 400), st.integers(0, 40))
+def test_angle_order_is_a_stable_sort_on_decreasing_dot(seed, n, cluster):
+    # Dots over all of [-1, 1] (so the keys must drop low bits: shift > 0),
+    # with a cluster of values a few ulps apart and exact ties (runs of
+    # tied keys longer and shorter than the insertion-sort limit).
+    rng = np.random.default_rng(seed)
+    dots = rng.uniform(-1.0, 1.0, n)
+    if cluster:
+        base = rng.uniform(-1.0, 1.0)
+        near = base + np.arange(cluster) * np.spacing(base) * rng.integers(0, 3, cluster)
+        dots = np.concatenate([dots, near, near[: cluster // 2]])
+        rng.shuffle(dots)
+    dots[rng.random(dots.shape[0]) < 0.05] = 0.0
+    pairs = np.stack([np.arange(dots.shape[0]), np.arange(dots.shape[0])[::-1]], 1).astype(np.int32)
+    got = tm._pairs_in_angle_order(pairs, dots)
+    want = pairs[np.argsort(-dots, kind="stable")]
+    np.testing.assert_array_equal(got, want)

@@ -162,30 +162,35 @@ def _replay_labels(k, merges, base_labels):
 def _region_pairs(k, labels, face_pairs):
     """Adjacent region pairs ``(a, b)``, ``a < b``, each once, grouped by ``a``.
 
-    Bucketed by ``a`` and deduplicated with a marker (no sort); within a
-    bucket the order is the face-pair order, which the greedy run does not
-    depend on.
+    One pass over the face pairs collects those across regions (a small
+    part of them), which a counting sort groups by ``a`` and a marker
+    deduplicates; within a group the order is the face-pair order, which
+    the greedy run does not depend on.
     """
     p = face_pairs.shape[0]
-    cnt = np.zeros(k + 1, dtype=np.int64)
+    lo_of = np.empty(p, dtype=np.int32)  # region ids < k <= MAX_FACES
+    hi_of = np.empty(p, dtype=np.int32)
+    c = 0
     for i in range(p):
         x = labels[face_pairs[i, 0]]
         y = labels[face_pairs[i, 1]]
         if x != y:
-            cnt[min(x, y) + 1] += 1
+            lo_of[c] = min(x, y)
+            hi_of[c] = max(x, y)
+            c += 1
+    cnt = np.zeros(k + 1, dtype=np.int64)
+    for i in range(c):
+        cnt[lo_of[i] + 1] += 1
     for r in range(k):
         cnt[r + 1] += cnt[r]
-    hi = np.empty(cnt[k], dtype=np.int64)
+    hi = np.empty(c, dtype=np.int32)
     pos = cnt[:k].copy()
-    for i in range(p):
-        x = labels[face_pairs[i, 0]]
-        y = labels[face_pairs[i, 1]]
-        if x != y:
-            lo = min(x, y)
-            hi[pos[lo]] = max(x, y)
-            pos[lo] += 1
+    for i in range(c):
+        lo = lo_of[i]
+        hi[pos[lo]] = hi_of[i]
+        pos[lo] += 1
     mark = -np.ones(k, dtype=np.int64)
-    out = np.empty((cnt[k], 2), dtype=np.int64)
+    out = np.empty((c, 2), dtype=np.int64)
     q = 0
     for a in range(k):
         for i in range(cnt[a], cnt[a + 1]):

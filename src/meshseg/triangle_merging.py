@@ -199,16 +199,6 @@ def _candidates(normals, degenerate, face_pairs, cos_t, unoriented):
     return pairs[:k], dots[:k]
 
 
-@njit(cache=True)
-def _take_rows(pairs, order):
-    """``pairs[order]`` (numpy's fancy indexing of rows is slower)."""
-    out = np.empty((order.shape[0], 2), dtype=pairs.dtype)
-    for i in range(order.shape[0]):
-        out[i, 0] = pairs[order[i], 0]
-        out[i, 1] = pairs[order[i], 1]
-    return out
-
-
 def _pairs_in_angle_order(pairs, dots):
     """``pairs[np.argsort(-dots, kind="stable")]``, faster.
 
@@ -226,8 +216,40 @@ def _pairs_in_angle_order(pairs, dots):
 
 @njit(cache=True)
 def _sorted_pairs(pairs, keys, shift, pbits, dots):
-    """The pairs in the order of the sorted keys (`_pairs_in_angle_order`)."""
-    return _take_rows(pairs, _order_from_keys(keys, shift, pbits, dots))
+    """The pairs in the order of the sorted keys (`_pairs_in_angle_order`),
+    gathered in one pass; a run of keys whose shifted bits tie is first
+    reordered by the exact dot."""
+    n = keys.shape[0]
+    mask = (np.uint64(1) << np.uint64(pbits)) - np.uint64(1)
+    pb = np.uint64(pbits)
+    out = np.empty((n, 2), dtype=pairs.dtype)
+    i = 0
+    while i < n:
+        j = i + 1
+        if shift != 0:  # (with shift 0 the keys hold the exact order)
+            hi = keys[i] >> pb
+            while j < n and (keys[j] >> pb) == hi:
+                j += 1
+            if j - i > 1:
+                # Positions ascend within the run: a stable sort on -dot
+                # gives (decreasing dot, position).
+                if j - i <= 16:
+                    for a in range(i + 1, j):
+                        x = keys[a]
+                        dx = dots[np.int64(x & mask)]
+                        b = a - 1
+                        while b >= i and dots[np.int64(keys[b] & mask)] < dx:
+                            keys[b + 1] = keys[b]
+                            b -= 1
+                        keys[b + 1] = x
+                else:
+                    _sort_run(keys, i, j, dots, mask)
+        for t in range(i, j):
+            idx = np.int64(keys[t] & mask)
+            out[t, 0] = pairs[idx, 0]
+            out[t, 1] = pairs[idx, 1]
+        i = j
+    return out
 
 
 @njit(cache=True)
@@ -264,47 +286,15 @@ def _order_keys(dots):
 
 
 @njit(cache=True)
-def _order_from_keys(keys, shift, pbits, dots):
-    n = keys.shape[0]
-    mask = (np.uint64(1) << np.uint64(pbits)) - np.uint64(1)
-    order = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        order[i] = np.int64(keys[i] & mask)
-    if shift == 0:
-        return order  # the keys hold the exact order
-    pb = np.uint64(pbits)
-    i = 0
-    while i < n:
-        hi = keys[i] >> pb
-        j = i + 1
-        while j < n and (keys[j] >> pb) == hi:
-            j += 1
-        if j - i > 1:
-            # Positions ascend within the run: a stable sort on -dot gives
-            # (decreasing dot, position).
-            if j - i <= 16:
-                for a in range(i + 1, j):
-                    x = order[a]
-                    b = a - 1
-                    while b >= i and dots[order[b]] < dots[x]:
-                        order[b + 1] = order[b]
-                        b -= 1
-                    order[b + 1] = x
-            else:
-                _sort_run(order, i, j, dots)
-        i = j
-    return order
-
-
-@njit(cache=True)
-def _sort_run(order, i, j, dots):
-    """Stable sort of ``order[i:j]`` by decreasing dot (its own kernel: the
-    temporaries would otherwise cost reference counting on every step of
-    `_order_from_keys`' loop)."""
-    run = order[i:j].copy()
-    sub = np.argsort(-dots[run], kind="mergesort")
+def _sort_run(keys, i, j, dots, mask):
+    """Stable sort of ``keys[i:j]`` by decreasing dot of their positions
+    (``key & mask``); its own kernel: the temporaries would otherwise cost
+    reference counting on every step of `_sorted_pairs`' loop."""
+    run = keys[i:j].copy()
+    pos = (run & mask).astype(np.int64)
+    sub = np.argsort(-dots[pos], kind="mergesort")
     for a in range(j - i):
-        order[i + a] = run[sub[a]]
+        keys[i + a] = run[sub[a]]
 
 
 # --------------------------------------------------------------------------
