@@ -8,7 +8,8 @@ ratio, and the peak memory ``segment`` allocates above its input arrays
 (numba's allocations bypass ``tracemalloc``, so the peak is read from the
 kernel: each mesh runs in a fresh process, which after building the mesh
 and compiling resets its high-water mark through ``/proc/self/clear_refs``
-and reports ``VmHWM - VmRSS`` around one ``segment`` call).
+and reports ``VmHWM - VmRSS`` around one ``segment`` call, after handing
+the memory it freed earlier back to the OS).
 
 Run: ``python benchmarks/bench_engine.py [--repeat 3] [--trim]``.
 """
@@ -130,10 +131,21 @@ def _status_kb(field):
 
 
 def _peak_bytes(fn):
-    """Peak resident memory `fn` adds above what the process holds before it."""
+    """Peak resident memory `fn` adds above what the process holds before it.
+
+    Memory the process freed earlier (building the mesh, the warm-up call)
+    is first returned to the OS (glibc's ``malloc_trim``): otherwise `fn`
+    could reuse it without the resident set growing, and the peak would
+    read low by however much the allocator happened to hold.
+    """
+    import ctypes
     import gc
 
     gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass  # not glibc: the peak may read low
     with open("/proc/self/clear_refs", "w") as fh:
         fh.write("5")  # reset VmHWM to the current VmRSS
     base = _status_kb("VmRSS")
