@@ -457,26 +457,6 @@ def _members(normals, link, nxt, r, sign, unoriented, out, n0):
 
 
 @njit(cache=True)
-def _side_members(normals, link, nxt, r, sign, unoriented, out, side):
-    """`_members` into ``out[side]`` (the kernel keeps both sides' points in
-    one array); returns the count."""
-    n = 0
-    f = r
-    while f >= 0:
-        s = sign
-        if unoriented:
-            _, pf = _root(link, f)
-            if pf:
-                s = -s
-        out[side, n, 0] = s * normals[f, 0]
-        out[side, n, 1] = s * normals[f, 1]
-        out[side, n, 2] = s * normals[f, 2]
-        n += 1
-        f = nxt[f]
-    return n
-
-
-@njit(cache=True)
 def _pops(xs, ys, o, a, b):
     """Whether the chain o -> a -> b drops a: a right turn, or a on the way.
 
@@ -813,7 +793,7 @@ def _lsc_kernel(
     sy = np.empty(cap)
     so = np.empty(cap, dtype=np.int64)
     sh = np.empty(2 * cap + 1, dtype=np.int64)
-    pab = np.empty((2, cap, 3))  # each side's candidate points
+    pab = np.empty((2 * cap, 3))  # each side's candidate points: A's from 0, B's from cap
     bas = np.empty(9)
     near = 1e-9  # decisions this close to cos_t are re-checked pair by pair
     margin = 1e-9  # radians of slack on cone bounds
@@ -914,15 +894,16 @@ def _lsc_kernel(
                             k = _monotone_chain(sx, sy, n, so, sh)
                             top, chord = _store_hull(pool, top, ri, rf, r, buf, sx, sy, sh, k)
                             rf[r, 3] = _chord_radius(chord)
+                        o = side * cap
                         if ri[r, 2] > 0:
                             s0 = ri[r, 1]
                             k = ri[r, 2]
                             for i in range(k):
-                                pab[side, i, 0] = s * pool[s0 + i, 0]
-                                pab[side, i, 1] = s * pool[s0 + i, 1]
-                                pab[side, i, 2] = s * pool[s0 + i, 2]
+                                pab[o + i, 0] = s * pool[s0 + i, 0]
+                                pab[o + i, 1] = s * pool[s0 + i, 1]
+                                pab[o + i, 2] = s * pool[s0 + i, 2]
                         else:
-                            k = _side_members(normals, link, nxt, r, s, unoriented, pab, side)
+                            k = _members(normals, link, nxt, r, s, unoriented, pab, o) - o
                         if side == 0:
                             kab = k
                     ka = kab
@@ -941,20 +922,21 @@ def _lsc_kernel(
                     cb_lim = math.cos(lim_b) if lim_b > 0 else 2.0
                     kk = 0
                     for j in range(kb):
-                        if _dot(pab[1, j, 0], pab[1, j, 1], pab[1, j, 2], ca0, ca1, ca2) < cb_lim:
-                            pab[1, kk, 0] = pab[1, j, 0]
-                            pab[1, kk, 1] = pab[1, j, 1]
-                            pab[1, kk, 2] = pab[1, j, 2]
+                        jb = cap + j
+                        if _dot(pab[jb, 0], pab[jb, 1], pab[jb, 2], ca0, ca1, ca2) < cb_lim:
+                            pab[cap + kk, 0] = pab[jb, 0]
+                            pab[cap + kk, 1] = pab[jb, 1]
+                            pab[cap + kk, 2] = pab[jb, 2]
                             kk += 1
                     best = 2.0
                     for i in range(ka):
-                        x0 = pab[0, i, 0]
-                        x1 = pab[0, i, 1]
-                        x2 = pab[0, i, 2]
+                        x0 = pab[i, 0]
+                        x1 = pab[i, 1]
+                        x2 = pab[i, 2]
                         if _dot(x0, x1, x2, cb0, cb1, cb2) >= ca_lim:
                             continue
                         for j in range(kk):
-                            d = _dot(x0, x1, x2, pab[1, j, 0], pab[1, j, 1], pab[1, j, 2])
+                            d = _dot(x0, x1, x2, pab[cap + j, 0], pab[cap + j, 1], pab[cap + j, 2])
                             if d < best:
                                 best = d
                         if best < cos_t - near:
@@ -1061,7 +1043,7 @@ def _lsc_kernel(
             sy = np.empty(cap)
             so = np.empty(cap, dtype=np.int64)
             sh = np.empty(2 * cap + 1, dtype=np.int64)
-            pab = np.empty((2, cap, 3))
+            pab = np.empty((2 * cap, 3))
         if top + want_rows > pool.shape[0]:
             pool, top = _grown_pool(pool, link, ri, want_rows)
         p0 = stop
