@@ -244,6 +244,27 @@ def _edge_neighbours(pairs, degenerate, centroids, areas, inv_s):
 
 
 @njit(cache=True)
+def _range_term(n0, n1, n2, g0, g1, g2, unoriented):
+    """Sign and squared chord ``|n - g|^2`` of neighbour normal g for normal n
+    (g flipped to agree when `unoriented` and it points away)."""
+    d = n0 * g0 + n1 * g1 + n2 * g2
+    sign = 1.0
+    if unoriented and d < 0.0:
+        d = -d
+        sign = -1.0
+    return sign, max(0.0, 2.0 - 2.0 * d)
+
+
+@njit(cache=True)
+def _unit_or(s0, s1, s2, n0, n1, n2):
+    """The sum s normalised, or n when s vanishes (or overflows)."""
+    length = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    if length > 0.0 and math.isfinite(length):
+        return s0 / length, s1 / length, s2 / length
+    return n0, n1, n2
+
+
+@njit(cache=True)
 def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r, unoriented):
     """`_bilateral_kernel` over precomputed neighbour lists and spatial weights."""
     m = normals.shape[0]
@@ -265,24 +286,12 @@ def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, itera
                 g0 = cur[g, 0]
                 g1 = cur[g, 1]
                 g2 = cur[g, 2]
-                d = n0 * g0 + n1 * g1 + n2 * g2
-                sign = 1.0
-                if unoriented and d < 0.0:
-                    d = -d
-                    sign = -1.0
-                w = sign * w_space[j] * math.exp(-max(0.0, 2.0 - 2.0 * d) * inv_r)
+                sign, chord2 = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
+                w = sign * w_space[j] * math.exp(-chord2 * inv_r)
                 s0 += w * g0
                 s1 += w * g1
                 s2 += w * g2
-            length = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-            if length > 0.0 and math.isfinite(length):
-                nxt[f, 0] = s0 / length
-                nxt[f, 1] = s1 / length
-                nxt[f, 2] = s2 / length
-            else:
-                nxt[f, 0] = n0
-                nxt[f, 1] = n1
-                nxt[f, 2] = n2
+            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2)
         cur, nxt = nxt, cur
     return cur
 
@@ -356,12 +365,7 @@ def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_fac
                     g0 = cur[g, 0]
                     g1 = cur[g, 1]
                     g2 = cur[g, 2]
-                    d = n0 * g0 + n1 * g1 + n2 * g2
-                    sign = 1.0
-                    if unoriented and d < 0.0:
-                        d = -d
-                        sign = -1.0
-                    chord2 = max(0.0, 2.0 - 2.0 * d)
+                    sign, chord2 = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
                     e0 = c0 - centroids[g, 0]
                     e1 = c1 - centroids[g, 1]
                     e2 = c2 - centroids[g, 2]
@@ -370,14 +374,6 @@ def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_fac
                     s0 += w * g0
                     s1 += w * g1
                     s2 += w * g2
-            length = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-            if length > 0.0 and math.isfinite(length):
-                nxt[f, 0] = s0 / length
-                nxt[f, 1] = s1 / length
-                nxt[f, 2] = s2 / length
-            else:
-                nxt[f, 0] = n0
-                nxt[f, 1] = n1
-                nxt[f, 2] = n2
+            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2)
         cur, nxt = nxt, cur
     return cur
