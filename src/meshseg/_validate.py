@@ -12,7 +12,7 @@ import numbers
 import numpy as np
 
 __all__ = [
-    "check_mesh", "check_angle", "check_positive_int", "check_bool", "check_labels", "index_pairs",
+    "check_mesh", "check_angle", "check_int", "check_bool", "check_labels", "index_pairs",
 ]
 
 
@@ -88,12 +88,12 @@ def check_angle(value, name, *, allow_none=False):
     return a
 
 
-def check_positive_int(value, name):
-    """Return `value` as a Python int >= 1."""
+def check_int(value, name, minimum):
+    """Return `value` as a Python int >= `minimum`."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"`{name}` must be an integer, got {type(value).__name__}")
-    if int(value) < 1:
-        raise ValueError(f"`{name}` must be >= 1, got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"`{name}` must be >= {minimum}, got {value!r}")
     return int(value)
 
 

@@ -160,7 +160,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from meshseg._validate import check_angle, check_labels, check_mesh, check_positive_int
+from meshseg._validate import check_angle, check_int, check_labels, check_mesh
 from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
 from meshseg.labels import split_connected
@@ -463,7 +463,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     """
     v, f = check_mesh(vertices, faces)
     angle = check_angle(trim_angle, "trim_angle")
-    order = check_positive_int(trim_order, "trim_order")
+    order = check_int(trim_order, "trim_order", 1)
     lab = check_labels(labels, f.shape[0])
     topo = _topology(f, v.shape[0], topology)
     geometry = face_geometry(v, f)

@@ -55,24 +55,19 @@ def _angle(text):
     return value
 
 
-def _order(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
+def _whole_number(minimum):
+    """An argparse type: a whole number >= `minimum`."""
 
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+        return value
 
-def _iterations(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return value
+    return parse
 
 
 def _formats(text):
@@ -181,7 +176,7 @@ def _add_segment_args(p):
     p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
     g = p.add_argument_group("noisy input")
     g.add_argument(
-        "--normal-smoothing", type=_iterations, default=0, metavar="K",
+        "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
         help="K iterations of bilateral normal filtering before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
@@ -219,7 +214,7 @@ def _add_segment_args(p):
         help="skip stage 3",
     )
     g.add_argument(
-        "--trim-order", type=_order, default=3, metavar="N",
+        "--trim-order", type=_whole_number(1), default=3, metavar="N",
         help="N: noisy boundary parts are looked for within N mesh edges of a "
         "segment-vertex, N >= 1 (default: 3)",
     )

@@ -56,7 +56,7 @@ import numbers
 import numpy as np
 from numba import njit
 
-from ._validate import check_angle, check_bool, check_mesh
+from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import build_topology
 from .geometry import face_geometry
 
@@ -148,7 +148,7 @@ def filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate, i
 
 def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood):
     """Validated ``(iterations, sigma_r, sigma_s, neighborhood)`` of `filter_normals`."""
-    iterations = check_iterations(iterations, "iterations")
+    iterations = check_int(iterations, "iterations", 0)
     sigma_r = check_angle(sigma_r, "sigma_r")
     if sigma_s is not None:
         if isinstance(sigma_s, bool) or not isinstance(sigma_s, numbers.Real):
@@ -161,15 +161,6 @@ def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood):
     if neighborhood not in NEIGHBORHOODS:
         raise ValueError(f"`neighborhood` must be one of {NEIGHBORHOODS}, got {neighborhood!r}")
     return iterations, sigma_r, sigma_s, neighborhood
-
-
-def check_iterations(value, name):
-    """Return `value` as a Python int >= 0."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"`{name}` must be an integer number of iterations, got {type(value).__name__}")
-    if int(value) < 0:
-        raise ValueError(f"`{name}` must be >= 0, got {value!r}")
-    return int(value)
 
 
 def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma_r, sigma_s, neighborhood,

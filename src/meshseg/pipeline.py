@@ -21,11 +21,11 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from ._validate import check_angle, check_bool, check_mesh, check_positive_int
+from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import Topology, build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
-from .normal_filter import check_iterations, filter_normals_prepared
+from .normal_filter import filter_normals_prepared
 from .region_merging import RegionHierarchy, region_merging_kernel
 from .triangle_merging import triangle_merging_kernel
 
@@ -255,9 +255,9 @@ def segment(
     lsc = check_bool(lsc, "lsc")
     region_angle = check_angle(region_angle, "region_angle", allow_none=True)
     trim_angle = check_angle(trim_angle, "trim_angle", allow_none=True)
-    trim_order = check_positive_int(trim_order, "trim_order")
+    trim_order = check_int(trim_order, "trim_order", 1)
     unoriented = check_bool(unoriented, "unoriented")
-    normal_smoothing = check_iterations(normal_smoothing, "normal_smoothing")
+    normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0)
     params = {
         "tri_angle": tri_angle,
         "lsc": lsc,
