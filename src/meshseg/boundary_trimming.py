@@ -470,15 +470,13 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     return _trim_validated(v, f, lab, angle, order, topo, geometry, geometry[0])
 
 
-def _trim_validated(v, f, labels, angle, order, topo, geometry, plain_normals=None):
+def _trim_validated(v, f, labels, angle, order, topo, geometry, plain_normals):
     """`trim_boundaries` on validated input, with the faces' `face_geometry`.
 
     `geometry` holds the normals the stages compare (filtered ones with
     `normal_smoothing`); noise is judged on `plain_normals`, the mesh's own
-    face normals (computed here when not given).
+    face normals.
     """
-    if plain_normals is None:
-        plain_normals = face_geometry(v, f)[0]
     # Compact ids in the order of the input ids (not of the faces), so that
     # the order regions are visited in does not depend on the face order.
     lab = _trim_passes(v, f, _compact_ids(labels), angle, order, topo, geometry, plain_normals)

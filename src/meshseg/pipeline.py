@@ -328,7 +328,7 @@ def _trim(ctx, labels, trim_angle, trim_order):
         trim_order,
         ctx.topology,
         (ctx.seg_normals, ctx.areas, ctx.degenerate),
-        plain_normals=ctx.normals,
+        ctx.normals,
     )
     return relabel_first_appearance(out)
 
