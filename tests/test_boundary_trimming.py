@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
+from conftest import subdivided_box
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -257,11 +258,7 @@ def test_paper_icosahedron_x10():
 
 
 def test_noisy_box_gives_six_regions():
-    m = trimesh.creation.box()
-    v0, f = m.vertices, m.faces
-    for _ in range(5):
-        v0, f = trimesh.remesh.subdivide(v0, f)
-    v0, f = np.asarray(v0, float), np.asarray(f, np.int64)
+    v0, f = subdivided_box(5, extents=(1.0, 1.0, 1.0))
     assert len(f) == 12288
     counts = [n_regions(trim_boundaries(v, f, _stage2_labels(v, f)))
               for v in (_noisy(v0, f, 10, seed) for seed in range(5))]
@@ -575,11 +572,7 @@ def test_fragments_on_noisy_planes_are_still_absorbed():
     # leaves 140-180 fragments, trimming must remove every one of them.
     from meshseg import segment
 
-    m = trimesh.creation.box()
-    v0, f = m.vertices, m.faces
-    for _ in range(4):
-        v0, f = trimesh.remesh.subdivide(v0, f)
-    v0, f = np.asarray(v0, float), np.asarray(f, np.int64)
+    v0, f = subdivided_box(4, extents=(1.0, 1.0, 1.0))
     _, sides = np.unique(np.round(face_normals_of(v0, f), 6), axis=0, return_inverse=True)
     for seed in range(3):
         v = _noisy(v0, f, 15, seed)
