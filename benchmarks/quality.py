@@ -552,7 +552,9 @@ def section_noisy(args, log, tally):
                 s, sec = run_meshseg(vn, f, lsc=False)
                 results = [("meshseg LSC off", s.labels, sec)]
                 s, sec = run_meshseg(vn, f, **NOISY_CAD)
-                results += [(NOISY_CAD_LABEL, s.labels, sec)] + list(baselines(vn, f))
+                results += [(NOISY_CAD_LABEL, s.labels, sec)]
+                s, sec = run_meshseg(vn, f, **SHARP_CAD)
+                results += [(SHARP_CAD_LABEL, s.labels, sec)] + list(baselines(vn, f))
                 results += list(oracle(vn, f, n_truth))
                 for label, lab, sec in results:
                     e = score(vn, f, lab, [sharp])
@@ -585,8 +587,10 @@ def section_noisy(args, log, tally):
         "label). Then isotropic Gaussian noise per coordinate with "
         "sigma = X % of the remeshed mean edge length; "
         f"{len(seeds)} seed(s) (X = 0 is deterministic: 1 run). meshseg with LSC off and otherwise "
-        "default parameters, and with the README's noisy-CAD setting "
-        f"(`{NOISY_CAD_TEXT}`: bilateral normal filtering first), against the carried-over `.sharp.seg`. Truth regions = distinct "
+        "default parameters, with the README's noisy-CAD setting "
+        f"(`{NOISY_CAD_TEXT}`: bilateral normal filtering first) and with its setting for noisy parts "
+        f"with sharp chamfers (`{SHARP_CAD_TEXT}`: guided normal filtering first), against the "
+        "carried-over `.sharp.seg`. Truth regions = distinct "
         "`.sharp.seg` labels that survived the remesh. Measures are means over seeds. "
         "Target at X = 5 and 10: region count within 10 % and RI error <= 1 % "
         "(checked on the mean count and the worst seed's RI error).",
@@ -813,6 +817,7 @@ def main(argv=None):
     for lsc in (True, False):
         meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), lsc=lsc)
     meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), **NOISY_CAD)
+    meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), **SHARP_CAD)
     log("warm-up done")
 
     if not cgal_built():
@@ -838,6 +843,10 @@ CLEAN_CAD = dict(region_angle=None, trim_angle=None)
 NOISY_CAD = dict(lsc=False, tri_angle=25.0, normal_smoothing=5)
 NOISY_CAD_TEXT = "lsc=False, tri_angle=25, normal_smoothing=5"
 NOISY_CAD_LABEL = "meshseg noisy-CAD setting"
+# The README's setting for noisy parts with sharp chamfers (guided filtering).
+SHARP_CAD = dict(lsc=False, tri_angle=25.0, normal_smoothing=3, normal_filter="guided")
+SHARP_CAD_TEXT = 'lsc=False, tri_angle=25, normal_smoothing=3, normal_filter="guided"'
+SHARP_CAD_LABEL = "meshseg sharp-noisy-CAD setting"
 
 
 def targets_block(args, noisy_summary):
@@ -853,8 +862,9 @@ def targets_block(args, noisy_summary):
         "Clean parts: default parameters, and the README's setting for clean CAD tessellations "
         "(stage 1 alone: `region_angle=None, trim_angle=None`); met when either meets the target. "
         "MFCAD is checked in both modes (LSC off against `.sharp.seg`, LSC on against `.patch.seg`). "
-        "Noisy parts: default parameters with LSC off, and the README's setting for noisy CAD meshes "
-        f"(`{NOISY_CAD_TEXT}`); met when either meets the target.",
+        "Noisy parts: default parameters with LSC off, the README's setting for noisy CAD meshes "
+        f"(`{NOISY_CAD_TEXT}`) and its setting for noisy parts with sharp chamfers "
+        f"(`{SHARP_CAD_TEXT}`); met when one of them meets the target.",
         "",
     ]
     rows = []
@@ -882,24 +892,26 @@ def targets_block(args, noisy_summary):
                 ok = exact if goal.startswith("exact") else ri <= 0.001
                 met = met or ok
                 cells.append(f"{n} vs {len(np.unique(ref))} regions, RI error {pct(ri)}" + (" (met)" if ok else ""))
-            rows.append([name, f"clean, {label}: {goal}", *cells, "yes" if met else "**no**"])
+            rows.append([name, f"clean, {label}: {goal}", *cells, "", "yes" if met else "**no**"])
     noisy = {}
     for name, x, label, n_truth, n_mean, cnt_err, ri_mean, ri_max, ok in noisy_summary:
         cell = (f"{n_mean:.1f} vs {n_truth} regions ({100 * cnt_err:.1f}%), RI error mean {pct(ri_mean)}, "
                 f"max {pct(ri_max)}" + (" (met)" if ok == "yes" else ""))
         noisy.setdefault((name, x), {})[label] = (cell, ok == "yes")
     for (name, x), cells in noisy.items():
-        plain, tuned = cells["meshseg LSC off"], cells[NOISY_CAD_LABEL]
-        rows.append([name, f"noisy X={x:g}: count within 10%, RI error <= 1%", plain[0], tuned[0],
-                     "yes" if plain[1] or tuned[1] else "**no**"])
+        plain, tuned, sharp = cells["meshseg LSC off"], cells[NOISY_CAD_LABEL], cells[SHARP_CAD_LABEL]
+        rows.append([name, f"noisy X={x:g}: count within 10%, RI error <= 1%", plain[0], tuned[0], sharp[0],
+                     "yes" if plain[1] or tuned[1] or sharp[1] else "**no**"])
     met = sum(r[-1] == "yes" for r in rows if r[1].startswith("noisy"))
     n_noisy = sum(r[1].startswith("noisy") for r in rows)
     alone = sum(c[NOISY_CAD_LABEL][1] for c in noisy.values())
+    sharp_alone = sum(c[SHARP_CAD_LABEL][1] for c in noisy.values())
     plain_met = sum(c["meshseg LSC off"][1] for c in noisy.values())
     lines.append(table(["model", "target", "defaults", "documented setting (clean: stage 1 alone; noisy: "
-                        f"`{NOISY_CAD_TEXT}`)", "met"], rows))
+                        f"`{NOISY_CAD_TEXT}`)", f"sharp-noisy-CAD setting (`{SHARP_CAD_TEXT}`)", "met"],
+                       rows))
     lines += ["", f"Noisy targets met: {met} of {n_noisy} (defaults with LSC off: {plain_met}; "
-              f"noisy-CAD setting: {alone})."]
+              f"noisy-CAD setting: {alone}; sharp-noisy-CAD setting: {sharp_alone})."]
     return "\n".join(lines)
 
 

@@ -134,12 +134,14 @@ def region_merging(labels, faces, normals, areas, flip, unoriented, region_angle
         adj = new
 
 
-def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhood, unoriented):
+def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhood, unoriented,
+                      method="bilateral"):
     """Bilateral normal filtering by its formula (docs/ALGORITHM.md, "Normal filtering").
 
     Neighbours by comparing the vertex sets of every pair of faces, the
     weights written as the paper writes them (``|n_i - n_j|`` as a vector
-    difference), Jacobi passes.
+    difference), Jacobi passes. ``method="guided"`` takes the range term
+    from `guidance_normals` of each pass's normals.
     """
     vertices = np.asarray(vertices, float)
     faces = np.asarray(faces)
@@ -155,6 +157,8 @@ def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhoo
         sigma_s = float(np.mean([np.linalg.norm(centroids[i] - centroids[j]) for i, j in pairs]))
         if sigma_s == 0.0:
             return normals.copy()
+    if neighborhood is None:
+        neighborhood = "vertex" if method == "guided" else "edge"
     shared = 1 if neighborhood == "vertex" else 2
     corner_sets = [set(int(x) for x in f) for f in faces]
     nbrs = [
@@ -164,6 +168,7 @@ def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhoo
     chord_r = 2.0 * math.sin(math.radians(sigma_r) / 2.0)
     cur = normals.copy()
     for _ in range(iterations):
+        guide = guidance_normals(faces, cur, areas, degenerate, unoriented) if method == "guided" else cur
         nxt = cur.copy()
         for i in range(m):
             if degenerate[i]:
@@ -177,13 +182,63 @@ def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhoo
                 if unoriented and cur[i, 0] * nj[0] + cur[i, 1] * nj[1] + cur[i, 2] * nj[2] < 0.0:
                     nj = -nj
                 ws = math.exp(-float(np.sum((centroids[i] - centroids[j]) ** 2)) / (2.0 * sigma_s**2))
-                wr = math.exp(-float(np.sum((cur[i] - nj) ** 2)) / (2.0 * chord_r**2))
+                gi, gj = guide[i], guide[j]
+                if unoriented and gi[0] * gj[0] + gi[1] * gj[1] + gi[2] * gj[2] < 0.0:
+                    gj = -gj
+                wr = math.exp(-float(np.sum((gi - gj) ** 2)) / (2.0 * chord_r**2))
                 total = total + areas[j] * ws * wr * nj
             length = float(np.linalg.norm(total))
             if length > 0.0:
                 nxt[i] = total / length
         cur = nxt
     return cur
+
+
+def guidance_normals(faces, normals, areas, degenerate, unoriented, eps=1e-3):
+    """Guided normal filtering's guidance by its formula (Zhang et al. 2015,
+    docs/ALGORITHM.md NF8).
+
+    A patch is a face and every non-degenerate face sharing a vertex with
+    it; its consistency ``H = max |n_a - n_b| * max phi / (eps + sum phi)``
+    over its member pairs and over its edges (two members sharing two
+    corners). Each face's guidance is the area-weighted mean normal of the
+    patch with the smallest H among those holding it (ties: the smallest
+    face index). Unoriented, members are flipped to agree with the patch's
+    face, and the guidance to agree with the face's normal.
+    """
+    m = len(faces)
+    corner_sets = [set(int(x) for x in f) for f in faces]
+    patches = [
+        sorted(j for j in range(m) if not degenerate[j] and corner_sets[i] & corner_sets[j])
+        if not degenerate[i] else []
+        for i in range(m)
+    ]
+
+    def oriented(j, a):
+        n = normals[a]
+        return -n if unoriented and float(np.dot(normals[j], n)) < 0.0 else n
+
+    score = np.full(m, np.inf)
+    mean = np.zeros((m, 3))
+    for j in range(m):
+        if degenerate[j]:
+            continue
+        members = {a: oriented(j, a) for a in patches[j]}
+        d = max(float(np.linalg.norm(members[a] - members[b])) for a in members for b in members)
+        phis = [float(np.linalg.norm(members[a] - members[b]))
+                for a in members for b in members if a < b and len(corner_sets[a] & corner_sets[b]) >= 2]
+        score[j] = d * (max(phis) if phis else 0.0) / (eps + sum(phis))
+        total = sum(areas[a] * members[a] for a in members)
+        length = float(np.linalg.norm(total))
+        mean[j] = total / length if length > 0.0 else normals[j]
+    guide = np.zeros((m, 3))
+    for i in range(m):
+        if degenerate[i]:
+            continue
+        k = min(patches[i], key=lambda j: (score[j], j))
+        g = mean[k]
+        guide[i] = -g if unoriented and float(np.dot(normals[i], g)) < 0.0 else g
+    return guide
 
 
 def noisy_regions(vertices, faces, labels, normals, degenerate, noise_angle=1.0, min_faces=10):

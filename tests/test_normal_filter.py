@@ -28,8 +28,9 @@ filter_settings = st.fixed_dictionaries(
         "iterations": st.integers(0, 4),
         "sigma_r": st.one_of(st.floats(3.0, 90.0), st.sampled_from([20.0, 179.0])),
         "sigma_s": st.one_of(st.none(), st.floats(0.05, 5.0)),
-        "neighborhood": st.sampled_from(["vertex", "edge"]),
+        "neighborhood": st.sampled_from(["vertex", "edge", None]),
         "unoriented": st.booleans(),
+        "method": st.sampled_from(["bilateral", "guided"]),
     }
 )
 
@@ -38,7 +39,7 @@ def _reference_check(mesh, kw):
     v, f = mesh
     got = meshseg.filter_normals(v, f, **kw)
     want = bilateral_normals(v, f, kw["iterations"], kw["sigma_r"], kw["sigma_s"], kw["neighborhood"],
-                             kw["unoriented"])
+                             kw["unoriented"], kw["method"])
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
@@ -171,6 +172,8 @@ def test_a_crease_survives_and_noise_goes():
         (dict(neighborhood="face"), ValueError, "`neighborhood` must be one of \\('vertex', 'edge'\\), got 'face'"),
         (dict(neighborhood=2), TypeError, "`neighborhood` must be one of"),
         (dict(unoriented=1), TypeError, "`unoriented` must be True or False"),
+        (dict(method="median"), ValueError, "`method` must be one of \\('bilateral', 'guided'\\), got 'median'"),
+        (dict(method=None), TypeError, "`method` must be one of"),
     ],
 )
 def test_bad_parameters_name_the_argument(kw, exc, message):
@@ -195,6 +198,8 @@ def test_segment_rejects_bad_normal_smoothing():
         meshseg.segment(v, f, normal_smoothing=-1)
     with pytest.raises(TypeError, match="`normal_smoothing` must be an integer"):
         meshseg.segment(v, f, normal_smoothing=1.5)
+    with pytest.raises(ValueError, match="`normal_filter` must be one of \\('bilateral', 'guided'\\), got 'x'"):
+        meshseg.segment(v, f, normal_smoothing=1, normal_filter="x")
 
 
 # --------------------------------------------------------------------------
@@ -202,16 +207,18 @@ def test_segment_rejects_bad_normal_smoothing():
 
 
 @PROPERTY
-@given(mesh=small_meshes(), k=st.integers(0, 3), lsc=st.booleans(), unoriented=st.booleans())
-def test_segment_runs_the_stages_on_the_filtered_normals(mesh, k, lsc, unoriented):
+@given(mesh=small_meshes(), k=st.integers(0, 3), lsc=st.booleans(), unoriented=st.booleans(),
+       method=st.sampled_from(["bilateral", "guided"]))
+def test_segment_runs_the_stages_on_the_filtered_normals(mesh, k, lsc, unoriented, method):
     v, f = mesh
     seg = meshseg.segment(v, f, normal_smoothing=k, lsc=lsc, unoriented=unoriented, region_angle=None,
-                          trim_angle=None)
+                          trim_angle=None, normal_filter=method)
     assert seg.parameters["normal_smoothing"] == k
+    assert seg.parameters["normal_filter"] == method
     # Stage 1 with LSC off is the components of the pairs within δTri (D4),
     # here of the filtered normals (degenerate faces join a neighbour later).
     if not lsc:
-        n = meshseg.filter_normals(v, f, iterations=k, unoriented=unoriented)
+        n = meshseg.filter_normals(v, f, iterations=k, unoriented=unoriented, method=method)
         degenerate = face_geometry(v, f)[2]
         cos_t = np.cos(np.radians(20.0))
 
@@ -266,6 +273,13 @@ def test_cli_normal_smoothing_reaches_segment(capsys, tmp_path):
     assert code == 0, err
     assert [int(x) for x in (tmp_path / "nut.seg").read_text().split()] == seg.labels.tolist()
     assert json.loads((tmp_path / "nut.json").read_text())["parameters"]["normal_smoothing"] == 2
+    guided = meshseg.segment(mesh.vertices, mesh.faces, normal_smoothing=2, normal_filter="guided")
+    code = main(["segment", str(part), "-o", str(tmp_path / "g"), "--normal-smoothing", "2",
+                 "--normal-filter", "guided", "--format", "seg,json", "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    assert [int(x) for x in (tmp_path / "g" / "nut.seg").read_text().split()] == guided.labels.tolist()
+    assert json.loads((tmp_path / "g" / "nut.json").read_text())["parameters"]["normal_filter"] == "guided"
     code = main(["segment", str(part), "-o", str(tmp_path / "b"), "--normal-smoothing", "-1"])
     _, err = capsys.readouterr()
     assert code == 2 and "argument --normal-smoothing: must be >= 0, got -1" in err
@@ -283,6 +297,46 @@ def test_noisy_cube_fewer_noise_fragments_same_six_sides(seed):
     smoothed = meshseg.segment(noisy, f, normal_smoothing=5)
     assert smoothed.stage_region_counts["triangle_merging"] < 0.6 * plain.stage_region_counts["triangle_merging"]
     assert partition(smoothed.labels) == partition(sides) == partition(plain.labels)
+
+
+def test_cli_filter_names_match_the_library():
+    from meshseg.cli import NORMAL_FILTERS
+    from meshseg.normal_filter import METHODS
+
+    assert NORMAL_FILTERS == METHODS
+
+
+def _chamfered_slab(n, seed, x):
+    """A flat slab whose top meets a 45-degree chamfer along y = 0 (the
+    chamfer rises for y < 0), as a grid of n x n squares each way with
+    Gaussian noise of x times the edge length; returns the mesh and each
+    face's true side (0 top, 1 chamfer)."""
+    ys = np.linspace(-1.0, 1.0, 2 * n + 1)
+    xs = np.linspace(0.0, 1.0, n + 1)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    gz = np.where(gy < 0.0, -gy, 0.0)  # 45 degrees: dz/dy = -1
+    v = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
+    idx = np.arange(v.shape[0]).reshape(gx.shape)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    f = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    side = (v[f, 1].mean(axis=1) < 0.0).astype(int)
+    v = v + np.random.default_rng(seed).normal(scale=x * (1.0 / n), size=v.shape)
+    return v, f, side
+
+
+def test_guided_filtering_keeps_a_chamfer_that_bilateral_loses():
+    # Noise of 10% of the edge on a 45-degree chamfer, stage 1 with LSC off
+    # and δTri = 25: after guided filtering the two sides come out exactly
+    # for every seed; after bilateral filtering (the README's noisy-CAD
+    # setting) a chain of faces bridges them for some seeds.
+    exact = {"bilateral": 0, "guided": 0}
+    for seed in range(8):
+        v, f, side = _chamfered_slab(24, seed, 0.10)
+        for method, k in (("bilateral", 5), ("guided", 3)):
+            seg = meshseg.segment(v, f, lsc=False, tri_angle=25.0, normal_smoothing=k, normal_filter=method)
+            exact[method] += partition(seg.labels) == partition(side)
+    assert exact["guided"] == 8
+    assert exact["bilateral"] < 8
 
 
 def _box_sides(v, f):

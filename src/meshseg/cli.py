@@ -18,6 +18,9 @@ import threading
 import time
 import traceback
 
+# `meshseg.normal_filter.METHODS`, spelled out so that `--help` does not import numba.
+NORMAL_FILTERS = ("bilateral", "guided")
+
 __all__ = ["main", "run", "build_parser"]
 
 FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
@@ -177,9 +180,15 @@ def _add_segment_args(p):
     g = p.add_argument_group("noisy input")
     g.add_argument(
         "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
-        help="K iterations of bilateral normal filtering before stage 1, for noisy "
+        help="K iterations of normal filtering (--normal-filter) before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
+    )
+    g.add_argument(
+        "--normal-filter", choices=NORMAL_FILTERS, default="bilateral",
+        help="the filter of --normal-smoothing: bilateral, or guided (keeps 45-degree "
+        "chamfers under stronger noise, merges faint creases and thin faces) "
+        "(default: bilateral)",
     )
     g = p.add_argument_group("stage 1: triangle merging (paper 3.1)")
     g.add_argument(
@@ -415,6 +424,7 @@ def _cmd_segment(args):
         "trim_order": args.trim_order,
         "unoriented": args.unoriented,
         "normal_smoothing": args.normal_smoothing,
+        "normal_filter": args.normal_filter,
     }
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()
@@ -627,6 +637,7 @@ def _cmd_demo(args):
     params = {
         "tri_angle": 20.0, "lsc": True, "region_angle": 30.0,
         "trim_angle": 15.0, "trim_order": 3, "unoriented": False, "normal_smoothing": 0,
+        "normal_filter": "bilateral",
     }
     stages = _stages_that_run(params)
     try:

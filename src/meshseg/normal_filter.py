@@ -37,6 +37,25 @@ Decisions beyond the paper (docs/ALGORITHM.md, "Optional pre-pass", NF1-NF7):
 * Should the weighted sum vanish (it cannot with the face's own term unless
   neighbours point exactly the other way), the normal is kept as it was.
 
+Guided filtering (``method="guided"``; Zhang, Deng, Zhang, Bouaziz & Liu,
+"Guided Mesh Normal Filtering", Pacific Graphics 2015) keeps the formula
+but takes the range term from guidance normals, ``|g_i - g_j|`` for
+``|n_i - n_j|``. Each face's patch is its vertex ring (the face and every
+face sharing a vertex with it); its consistency is
+
+    H(P) = max_{a, b in P} |n_a - n_b|  *  max_e phi(e) / (eps + sum_e phi(e))
+
+over the edges ``e`` between two faces of the patch, ``phi(e) = |n_a - n_b|``
+for the faces ``a``, ``b`` of ``e``, and ``eps = 1e-3``. The guidance of face
+``i`` is the area-weighted mean normal of the most consistent patch that
+contains it (smallest ``H``; ties: the patch of the smallest face index).
+Near a crease that patch lies on one side, so the guidance is sharp even
+where the noise hides the crease from the normals themselves. Decisions
+beyond that paper (NF8): the guidance is recomputed from the current
+normals every pass (Jacobi, as NF2); with ``unoriented`` a patch's members
+are flipped to agree with its own face first; the neighbourhood defaults to
+the paper's vertex ring; only the normals are filtered (no vertex update).
+
 The defaults were chosen on the remeshed noisy CAD parts of
 ``benchmarks/quality.py``: a small ``sigma_r`` keeps 45-degree chamfers
 apart, but also keeps noise beyond about ``2 sigma_r`` (it looks like a
@@ -60,12 +79,16 @@ from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import build_topology
 from .geometry import face_geometry
 
-__all__ = ["filter_normals", "NEIGHBORHOODS"]
+__all__ = ["filter_normals", "NEIGHBORHOODS", "METHODS"]
 
 NEIGHBORHOODS = ("vertex", "edge")
-# The defaults of `filter_normals`, which `segment(normal_smoothing=k)` uses.
+METHODS = ("bilateral", "guided")
+# The defaults of `filter_normals`, which `segment(normal_smoothing=k)` uses;
+# the neighbourhood is the method's own.
 SIGMA_R = 8.0
-NEIGHBORHOOD = "edge"
+NEIGHBORHOOD = {"bilateral": "edge", "guided": "vertex"}
+# Guided filtering: the small constant of a patch's consistency measure.
+GUIDED_EPS = 1e-3
 
 
 def filter_normals(
@@ -75,10 +98,11 @@ def filter_normals(
     iterations=5,
     sigma_r=SIGMA_R,
     sigma_s=None,
-    neighborhood=NEIGHBORHOOD,
+    neighborhood=None,
     unoriented=False,
+    method="bilateral",
 ):
-    """Bilateral filtering of the face normals of a triangle mesh.
+    """Bilateral or guided filtering of the face normals of a triangle mesh.
 
     Parameters
     ----------
@@ -92,10 +116,16 @@ def filter_normals(
     sigma_s : float or None
         Spatial scale, a length > 0 in mesh units. None: the mean distance
         between the centroids of edge-adjacent faces.
-    neighborhood : {"edge", "vertex"}
-        The faces sharing an edge, or a vertex, with each face.
+    neighborhood : {"edge", "vertex"} or None
+        The faces sharing an edge, or a vertex, with each face. None: the
+        method's own, ``"edge"`` for bilateral, ``"vertex"`` for guided.
     unoriented : bool
         Treat normals as lines (``|dot|``), for inconsistently wound input.
+    method : {"bilateral", "guided"}
+        The range term compares the normals themselves (bilateral), or
+        guidance normals taken from each face's most consistent vertex-ring
+        patch (guided; see the module notes), which keeps 45-degree creases
+        under stronger noise but merges faint ones.
 
     Returns
     -------
@@ -109,13 +139,15 @@ def filter_normals(
     ValueError
         If the mesh is invalid (see `meshseg.segment`), `iterations` is
         negative, `sigma_r` is outside (0, 180), `sigma_s` is not positive
-        or `neighborhood` is unknown.
+        or `neighborhood` or `method` is unknown.
 
     Notes
     -----
     Zheng, Fu, Au & Tai, "Bilateral Normal Filtering for Mesh Denoising",
-    IEEE TVCG 17(10), 2011, the normal-filtering step only. See the module
-    notes for the choices the paper leaves open.
+    IEEE TVCG 17(10), 2011, the normal-filtering step only; guided: Zhang,
+    Deng, Zhang, Bouaziz & Liu, "Guided Mesh Normal Filtering", Computer
+    Graphics Forum 34(7), 2015. See the module notes for the choices the
+    papers leave open.
 
     Examples
     --------
@@ -132,22 +164,35 @@ def filter_normals(
     True
     """
     vertices, faces = check_mesh(vertices, faces)
-    params = check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood)
+    method = check_method(method)
+    params = check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood, method)
     unoriented = check_bool(unoriented, "unoriented")
     normals, areas, degenerate = face_geometry(vertices, faces)
     topo = build_topology(faces, vertices.shape[0])
-    return _filter(vertices, faces, topo, normals, areas, degenerate, *params, unoriented)
+    return _filter(vertices, faces, topo, normals, areas, degenerate, *params, unoriented, method)
 
 
-def filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate, iterations, unoriented):
-    """`filter_normals` with its default scales, on validated input and its
-    `face_geometry` and `Topology` (what `segment` has at hand)."""
-    return _filter(vertices, faces, topo, normals, areas, degenerate, iterations, SIGMA_R, None, NEIGHBORHOOD,
-                   unoriented)
+def filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate, iterations, unoriented,
+                            method="bilateral"):
+    """`filter_normals` with its default scales and the method's own
+    neighbourhood, on validated input and its `face_geometry` and `Topology`
+    (what `segment` has at hand)."""
+    return _filter(vertices, faces, topo, normals, areas, degenerate, iterations, SIGMA_R, None,
+                   NEIGHBORHOOD[method], unoriented, method)
 
 
-def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood):
-    """Validated ``(iterations, sigma_r, sigma_s, neighborhood)`` of `filter_normals`."""
+def check_method(method, name="method"):
+    """`method` if it names one of `METHODS`."""
+    if not isinstance(method, str):
+        raise TypeError(f"`{name}` must be one of {METHODS}, got {type(method).__name__}")
+    if method not in METHODS:
+        raise ValueError(f"`{name}` must be one of {METHODS}, got {method!r}")
+    return method
+
+
+def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood, method="bilateral"):
+    """Validated ``(iterations, sigma_r, sigma_s, neighborhood)`` of
+    `filter_normals` (a None neighbourhood becomes `method`'s own)."""
     iterations = check_int(iterations, "iterations", 0)
     sigma_r = check_angle(sigma_r, "sigma_r")
     if sigma_s is not None:
@@ -156,6 +201,8 @@ def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood):
         if not (math.isfinite(float(sigma_s)) and float(sigma_s) > 0.0):
             raise ValueError(f"`sigma_s` must be a finite length > 0, got {sigma_s!r}")
         sigma_s = float(sigma_s)
+    if neighborhood is None:
+        neighborhood = NEIGHBORHOOD[method]
     if not isinstance(neighborhood, str):
         raise TypeError(f"`neighborhood` must be one of {NEIGHBORHOODS}, got {type(neighborhood).__name__}")
     if neighborhood not in NEIGHBORHOODS:
@@ -164,7 +211,7 @@ def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood):
 
 
 def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma_r, sigma_s, neighborhood,
-            unoriented):
+            unoriented, method="bilateral"):
     """`filter_normals` on validated input with its geometry and topology."""
     if iterations == 0:
         return normals.copy()
@@ -177,10 +224,20 @@ def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma
     chord_r = 2.0 * math.sin(math.radians(sigma_r) / 2.0)
     inv_s = 1.0 / (2.0 * sigma_s * sigma_s)
     inv_r = 1.0 / (2.0 * chord_r * chord_r)
-    if neighborhood == "edge":
+    guided = method == "guided"
+    if neighborhood == "edge" or guided:
         # About three neighbours a face: their lists and spatial weights are
         # cheaper to keep (56 bytes a face) than to find again every pass.
+        # Guided filtering needs them for its patches' edges in any case.
         off, nbr, w_space = _edge_neighbours(topo.face_pairs, degenerate, centroids, areas, inv_s)
+    if guided:
+        ring_off, ring = _vertex_rings(faces, topo.vertex_face_offsets, topo.vertex_faces, degenerate)
+        f_off, f_nbr, f_w = off, nbr, w_space
+        if neighborhood == "vertex":
+            f_off, f_nbr, f_w = _spatial_weights(ring_off, ring, centroids, areas, inv_s)
+        return _guided_kernel(normals, areas, degenerate, off, nbr, f_off, f_nbr, f_w, ring_off, ring,
+                              iterations, inv_r, GUIDED_EPS, unoriented)
+    if neighborhood == "edge":
         return _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r,
                                        unoriented)
     return _bilateral_kernel(
@@ -278,6 +335,186 @@ def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, itera
                 g1 = cur[g, 1]
                 g2 = cur[g, 2]
                 sign, chord2 = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
+                w = sign * w_space[j] * math.exp(-chord2 * inv_r)
+                s0 += w * g0
+                s1 += w * g1
+                s2 += w * g2
+            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2)
+        cur, nxt = nxt, cur
+    return cur
+
+
+@njit(cache=True)
+def _vertex_rings(faces, v_off, v_faces, degenerate):
+    """CSR lists of every face's vertex ring: the non-degenerate faces that
+    share a vertex with it, itself included (unless degenerate), ascending."""
+    m = faces.shape[0]
+    stamp = np.full(m, -1, dtype=np.int64)
+    off = np.zeros(m + 1, dtype=np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for f in range(m):
+                off[f + 1] += off[f]
+            ring = np.empty(off[m], dtype=np.int64)
+            stamp[:] = -1
+        for f in range(m):
+            if degenerate[f]:
+                continue
+            n = 0
+            for k in range(3):
+                v = faces[f, k]
+                for j in range(v_off[v], v_off[v + 1]):
+                    g = v_faces[j]
+                    if stamp[g] == f or degenerate[g]:
+                        continue
+                    stamp[g] = f
+                    if sweep == 1:
+                        ring[off[f] + n] = g
+                    n += 1
+            if sweep == 0:
+                off[f + 1] = n
+            else:
+                ring[off[f] : off[f] + n].sort()
+    return off, ring
+
+
+@njit(cache=True)
+def _spatial_weights(ring_off, ring, centroids, areas, inv_s):
+    """The vertex rings without the faces themselves, as neighbour lists
+    with ``A_j * exp(-|c_i - c_j|^2 * inv_s)`` (`_edge_neighbours`'s layout)."""
+    m = ring_off.shape[0] - 1
+    off = np.zeros(m + 1, dtype=np.int64)
+    for f in range(m):
+        off[f + 1] = off[f] + max(ring_off[f + 1] - ring_off[f] - 1, 0)
+    nbr = np.empty(off[m], dtype=np.int64)
+    w_space = np.empty(off[m])
+    for f in range(m):
+        t = off[f]
+        for j in range(ring_off[f], ring_off[f + 1]):
+            g = ring[j]
+            if g == f:
+                continue
+            e0 = centroids[f, 0] - centroids[g, 0]
+            e1 = centroids[f, 1] - centroids[g, 1]
+            e2 = centroids[f, 2] - centroids[g, 2]
+            nbr[t] = g
+            w_space[t] = areas[g] * math.exp(-(e0 * e0 + e1 * e1 + e2 * e2) * inv_s)
+            t += 1
+    return off, nbr, w_space
+
+
+@njit(cache=True)
+def _chord2(a0, a1, a2, b0, b1, b2):
+    """``|a - b|^2``."""
+    return (a0 - b0) ** 2 + (a1 - b1) ** 2 + (a2 - b2) ** 2
+
+
+@njit(cache=True)
+def _side(n, j, a, unoriented):
+    """+1, or -1 when `unoriented` and row a of n points away from row j."""
+    if unoriented and n[j, 0] * n[a, 0] + n[j, 1] * n[a, 1] + n[j, 2] * n[a, 2] < 0.0:
+        return -1.0
+    return 1.0
+
+
+@njit(cache=True)
+def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, mark, score, mean, guide):
+    """Write the guidance normals of `cur` to `guide` (module notes): every
+    patch's consistency and mean, then each face takes the mean of the most
+    consistent patch holding it. `mark` is (m,) scratch."""
+    m = cur.shape[0]
+    for j in range(m):
+        score[j] = np.inf
+        if degenerate[j]:
+            continue
+        lo = ring_off[j]
+        hi = ring_off[j + 1]
+        for p in range(lo, hi):
+            mark[ring[p]] = j
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        d_max = 0.0
+        phi_max = 0.0
+        phi_sum = 0.0
+        for p in range(lo, hi):
+            a = ring[p]
+            # Members oriented to agree with the patch's own face (unoriented).
+            sa = _side(cur, j, a, unoriented)
+            a0 = sa * cur[a, 0]
+            a1 = sa * cur[a, 1]
+            a2 = sa * cur[a, 2]
+            s0 += areas[a] * a0
+            s1 += areas[a] * a1
+            s2 += areas[a] * a2
+            for q in range(p + 1, hi):
+                b = ring[q]
+                sb = _side(cur, j, b, unoriented)
+                d_max = max(d_max, _chord2(a0, a1, a2, sb * cur[b, 0], sb * cur[b, 1], sb * cur[b, 2]))
+            # The patch's edges, each once (from its smaller face).
+            for q in range(e_off[a], e_off[a + 1]):
+                b = e_nbr[q]
+                if b > a and mark[b] == j:
+                    sb = _side(cur, j, b, unoriented)
+                    phi = math.sqrt(_chord2(a0, a1, a2, sb * cur[b, 0], sb * cur[b, 1], sb * cur[b, 2]))
+                    phi_sum += phi
+                    phi_max = max(phi_max, phi)
+        score[j] = math.sqrt(d_max) * phi_max / (eps + phi_sum)
+        mean[j, 0], mean[j, 1], mean[j, 2] = _unit_or(s0, s1, s2, cur[j, 0], cur[j, 1], cur[j, 2])
+    for i in range(m):
+        if degenerate[i]:
+            continue
+        # The patches holding i are those of the faces of i's ring, which
+        # ascends: a strict < keeps the smallest face index of a tie.
+        best = np.inf
+        k = i
+        for p in range(ring_off[i], ring_off[i + 1]):
+            j = ring[p]
+            if score[j] < best:
+                best = score[j]
+                k = j
+        s = -1.0 if unoriented and (cur[i, 0] * mean[k, 0] + cur[i, 1] * mean[k, 1]
+                                    + cur[i, 2] * mean[k, 2]) < 0.0 else 1.0
+        guide[i, 0] = s * mean[k, 0]
+        guide[i, 1] = s * mean[k, 1]
+        guide[i, 2] = s * mean[k, 2]
+
+
+@njit(cache=True)
+def _guided_kernel(normals, areas, degenerate, e_off, e_nbr, off, nbr, w_space, ring_off, ring, iterations,
+                   inv_r, eps, unoriented):
+    """`_bilateral_lists_kernel` with the range term on guidance normals,
+    recomputed from the current normals every pass. ``e_off``/``e_nbr`` are
+    the edge neighbours (the patches' edges), ``off``/``nbr``/``w_space``
+    the filter's neighbourhood."""
+    m = normals.shape[0]
+    cur = normals.copy()
+    nxt = np.zeros((m, 3))
+    mark = np.full(m, -1, dtype=np.int64)
+    score = np.empty(m)
+    mean = np.zeros((m, 3))
+    guide = np.zeros((m, 3))
+    for _ in range(iterations):
+        _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, mark, score, mean,
+                  guide)
+        for f in range(m):
+            if degenerate[f]:
+                continue
+            n0 = cur[f, 0]
+            n1 = cur[f, 1]
+            n2 = cur[f, 2]
+            a = areas[f]
+            s0 = a * n0
+            s1 = a * n1
+            s2 = a * n2
+            for j in range(off[f], off[f + 1]):
+                g = nbr[j]
+                g0 = cur[g, 0]
+                g1 = cur[g, 1]
+                g2 = cur[g, 2]
+                sign, _ = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
+                _, chord2 = _range_term(guide[f, 0], guide[f, 1], guide[f, 2],
+                                        guide[g, 0], guide[g, 1], guide[g, 2], unoriented)
                 w = sign * w_space[j] * math.exp(-chord2 * inv_r)
                 s0 += w * g0
                 s1 += w * g1

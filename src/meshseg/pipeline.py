@@ -25,7 +25,7 @@ from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import Topology, build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
-from .normal_filter import filter_normals_prepared
+from .normal_filter import check_method, filter_normals_prepared
 from .region_merging import RegionHierarchy, region_merging_kernel
 from .triangle_merging import triangle_merging_kernel
 
@@ -177,6 +177,7 @@ def segment(
     trim_order=3,
     unoriented=False,
     normal_smoothing=0,
+    normal_filter="bilateral",
     progress=None,
 ):
     """Segment a triangle mesh into regions of similar surface normal.
@@ -216,6 +217,12 @@ def segment(
         plain face normals. For noisy input (the README's noisy-CAD setting
         uses 5). The region statistics of the result (`region_normals`,
         `region_max_deviation`) stay on the plain face normals.
+    normal_filter : {"bilateral", "guided"}
+        The filter of `normal_smoothing` (`meshseg.filter_normals`'s
+        `method`, with its neighbourhood): bilateral, or guided, which keeps
+        45-degree chamfers under stronger noise but merges faint creases and
+        thin faces (the README's sharp-noisy-CAD setting uses it). Ignored
+        when `normal_smoothing` is 0.
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
@@ -258,6 +265,7 @@ def segment(
     trim_order = check_int(trim_order, "trim_order", 1)
     unoriented = check_bool(unoriented, "unoriented")
     normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0)
+    normal_filter = check_method(normal_filter, "normal_filter")
     params = {
         "tri_angle": tri_angle,
         "lsc": lsc,
@@ -266,6 +274,7 @@ def segment(
         "trim_order": trim_order,
         "unoriented": unoriented,
         "normal_smoothing": normal_smoothing,
+        "normal_filter": normal_filter,
     }
     if progress is not None and not callable(progress):
         raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
@@ -281,7 +290,7 @@ def segment(
     seg_normals = normals
     if normal_smoothing:
         seg_normals = filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate,
-                                              normal_smoothing, unoriented)
+                                              normal_smoothing, unoriented, normal_filter)
     ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented, seg_normals)
     roots, flip = triangle_merging_kernel(seg_normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
     labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
