@@ -911,7 +911,7 @@ def targets_block(args, noisy_summary):
                         f"`{NOISY_CAD_TEXT}`)", f"sharp-noisy-CAD setting (`{SHARP_CAD_TEXT}`)", "met"],
                        rows))
     lines += ["", f"Noisy targets met: {met} of {n_noisy} (defaults with LSC off: {plain_met}; "
-              f"noisy-CAD setting: {alone}; sharp-noisy-CAD setting: {sharp_alone})."]
+              f"noisy-CAD setting: {alone}; sharp-noisy-CAD setting: {sharp_alone}).", ""]
     return "\n".join(lines)
 
 
