@@ -174,6 +174,7 @@ def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhoo
             if degenerate[i]:
                 continue
             total = areas[i] * cur[i]
+            weight = areas[i]
             for j in nbrs[i]:
                 nj = cur[j]
                 # The sign test rounds as the kernel's dot does (term by
@@ -187,8 +188,10 @@ def bilateral_normals(vertices, faces, iterations, sigma_r, sigma_s, neighborhoo
                     gj = -gj
                 wr = math.exp(-float(np.sum((gi - gj) ** 2)) / (2.0 * chord_r**2))
                 total = total + areas[j] * ws * wr * nj
+                weight += areas[j] * ws * wr
+            # A sum shorter than 1e-12 of its weight has cancelled: keep.
             length = float(np.linalg.norm(total))
-            if length > 0.0:
+            if length > 1e-12 * weight:
                 nxt[i] = total / length
         cur = nxt
     return cur
@@ -202,8 +205,8 @@ def guidance_normals(faces, normals, areas, degenerate, unoriented, eps=1e-3):
     it; its consistency ``H = max |n_a - n_b| * max phi / (eps + sum phi)``
     over its member pairs and over its edges (two members sharing two
     corners). Each face's guidance is the area-weighted mean normal of the
-    patch with the smallest H among those holding it (ties: the smallest
-    face index). Unoriented, members are flipped to agree with the patch's
+    patch with the smallest H among those holding it, scanned in ascending
+    face order, a later patch winning only by more than 1e-12. Unoriented, members are flipped to agree with the patch's
     face, and the guidance to agree with the face's normal.
     """
     m = len(faces)
@@ -230,12 +233,15 @@ def guidance_normals(faces, normals, areas, degenerate, unoriented, eps=1e-3):
         score[j] = d * (max(phis) if phis else 0.0) / (eps + sum(phis))
         total = sum(areas[a] * members[a] for a in members)
         length = float(np.linalg.norm(total))
-        mean[j] = total / length if length > 0.0 else normals[j]
+        mean[j] = total / length if length > 1e-12 * sum(areas[a] for a in members) else normals[j]
     guide = np.zeros((m, 3))
     for i in range(m):
         if degenerate[i]:
             continue
-        k = min(patches[i], key=lambda j: (score[j], j))
+        k = patches[i][0]
+        for j in patches[i][1:]:
+            if score[j] < score[k] - 1e-12:
+                k = j
         g = mean[k]
         guide[i] = -g if unoriented and float(np.dot(normals[i], g)) < 0.0 else g
     return guide

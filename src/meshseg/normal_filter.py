@@ -35,7 +35,9 @@ Decisions beyond the paper (docs/ALGORITHM.md, "Optional pre-pass", NF1-NF7):
   and a neighbour pointing away (``n_i . n_j < 0``) is flipped before it is
   added, so the filtered normal keeps the side of the face's own one.
 * Should the weighted sum vanish (it cannot with the face's own term unless
-  neighbours point exactly the other way), the normal is kept as it was.
+  neighbours point exactly the other way), the normal is kept as it was;
+  a sum counts as vanished when its length is at most 1e-12 times the sum
+  of its weights (what is left is rounding, with no direction).
 
 Guided filtering (``method="guided"``; Zhang, Deng, Zhang, Bouaziz & Liu,
 "Guided Mesh Normal Filtering", Pacific Graphics 2015) keeps the formula
@@ -48,7 +50,9 @@ face sharing a vertex with it); its consistency is
 over the edges ``e`` between two faces of the patch, ``phi(e) = |n_a - n_b|``
 for the faces ``a``, ``b`` of ``e``, and ``eps = 1e-3``. The guidance of face
 ``i`` is the area-weighted mean normal of the most consistent patch that
-contains it (smallest ``H``; ties: the patch of the smallest face index).
+contains it (smallest ``H``; the patches are scanned in ascending face order
+and a later one wins only when its ``H`` is smaller by more than 1e-12, so
+that symmetric patches, whose ``H`` differ by rounding only, keep the first).
 Near a crease that patch lies on one side, so the guidance is sharp even
 where the noise hides the crease from the normals themselves. Decisions
 beyond that paper (NF8): the guidance is recomputed from the current
@@ -87,8 +91,13 @@ METHODS = ("bilateral", "guided")
 # the neighbourhood is the method's own.
 SIGMA_R = 8.0
 NEIGHBORHOOD = {"bilateral": "edge", "guided": "vertex"}
-# Guided filtering: the small constant of a patch's consistency measure.
+# Guided filtering: the small constant of a patch's consistency measure, and
+# how much better a later patch's consistency must be to win a tie.
 GUIDED_EPS = 1e-3
+TIE = 1e-12
+# A weighted sum of unit normals shorter than this times its total weight
+# has cancelled (NF7).
+CANCEL = 1e-12
 
 
 def filter_normals(
@@ -304,10 +313,12 @@ def _range_term(n0, n1, n2, g0, g1, g2, unoriented):
 
 
 @njit(cache=True)
-def _unit_or(s0, s1, s2, n0, n1, n2):
-    """The sum s normalised, or n when s vanishes (or overflows)."""
+def _unit_or(s0, s1, s2, n0, n1, n2, weight):
+    """The sum s normalised, or n when s vanishes (or overflows): when its
+    length is at most `CANCEL` times `weight`, the sum of its terms' weights,
+    what is left is rounding and has no direction."""
     length = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-    if length > 0.0 and math.isfinite(length):
+    if length > CANCEL * weight and math.isfinite(length):
         return s0 / length, s1 / length, s2 / length
     return n0, n1, n2
 
@@ -329,6 +340,7 @@ def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, itera
             s0 = a * n0
             s1 = a * n1
             s2 = a * n2
+            total = a
             for j in range(off[f], off[f + 1]):
                 g = nbr[j]
                 g0 = cur[g, 0]
@@ -339,7 +351,8 @@ def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, itera
                 s0 += w * g0
                 s1 += w * g1
                 s2 += w * g2
-            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2)
+                total += abs(w)
+            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2, total)
         cur, nxt = nxt, cur
     return cur
 
@@ -374,7 +387,15 @@ def _vertex_rings(faces, v_off, v_faces, degenerate):
             if sweep == 0:
                 off[f + 1] = n
             else:
-                ring[off[f] : off[f] + n].sort()
+                # Insertion sort: a ring holds about 13 faces.
+                lo = off[f]
+                for p in range(lo + 1, lo + n):
+                    x = ring[p]
+                    q = p - 1
+                    while q >= lo and ring[q] > x:
+                        ring[q + 1] = ring[q]
+                        q -= 1
+                    ring[q + 1] = x
     return off, ring
 
 
@@ -418,59 +439,67 @@ def _side(n, j, a, unoriented):
 
 
 @njit(cache=True)
-def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, mark, score, mean, guide):
+def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, pos, buf, score, mean,
+              guide):
     """Write the guidance normals of `cur` to `guide` (module notes): every
     patch's consistency and mean, then each face takes the mean of the most
-    consistent patch holding it. `mark` is (m,) scratch."""
+    consistent patch holding it. `pos` is (m,) scratch, `buf` holds the
+    largest ring's normals."""
     m = cur.shape[0]
     for j in range(m):
         score[j] = np.inf
         if degenerate[j]:
             continue
         lo = ring_off[j]
-        hi = ring_off[j + 1]
-        for p in range(lo, hi):
-            mark[ring[p]] = j
+        k = ring_off[j + 1] - lo
+        # The members' normals, oriented to agree with the patch's own face
+        # (unoriented), and each member's row in them.
         s0 = 0.0
         s1 = 0.0
         s2 = 0.0
+        total = 0.0
+        for p in range(k):
+            a = ring[lo + p]
+            pos[a] = lo + p
+            sa = _side(cur, j, a, unoriented)
+            buf[p, 0] = sa * cur[a, 0]
+            buf[p, 1] = sa * cur[a, 1]
+            buf[p, 2] = sa * cur[a, 2]
+            s0 += areas[a] * buf[p, 0]
+            s1 += areas[a] * buf[p, 1]
+            s2 += areas[a] * buf[p, 2]
+            total += areas[a]
         d_max = 0.0
         phi_max = 0.0
         phi_sum = 0.0
-        for p in range(lo, hi):
-            a = ring[p]
-            # Members oriented to agree with the patch's own face (unoriented).
-            sa = _side(cur, j, a, unoriented)
-            a0 = sa * cur[a, 0]
-            a1 = sa * cur[a, 1]
-            a2 = sa * cur[a, 2]
-            s0 += areas[a] * a0
-            s1 += areas[a] * a1
-            s2 += areas[a] * a2
-            for q in range(p + 1, hi):
-                b = ring[q]
-                sb = _side(cur, j, b, unoriented)
-                d_max = max(d_max, _chord2(a0, a1, a2, sb * cur[b, 0], sb * cur[b, 1], sb * cur[b, 2]))
+        for p in range(k):
+            a0 = buf[p, 0]
+            a1 = buf[p, 1]
+            a2 = buf[p, 2]
+            for q in range(p + 1, k):
+                d_max = max(d_max, _chord2(a0, a1, a2, buf[q, 0], buf[q, 1], buf[q, 2]))
             # The patch's edges, each once (from its smaller face).
-            for q in range(e_off[a], e_off[a + 1]):
-                b = e_nbr[q]
-                if b > a and mark[b] == j:
-                    sb = _side(cur, j, b, unoriented)
-                    phi = math.sqrt(_chord2(a0, a1, a2, sb * cur[b, 0], sb * cur[b, 1], sb * cur[b, 2]))
+            a = ring[lo + p]
+            for t in range(e_off[a], e_off[a + 1]):
+                b = e_nbr[t]
+                q = pos[b] - lo
+                if b > a and 0 <= q < k and ring[lo + q] == b:
+                    phi = math.sqrt(_chord2(a0, a1, a2, buf[q, 0], buf[q, 1], buf[q, 2]))
                     phi_sum += phi
                     phi_max = max(phi_max, phi)
         score[j] = math.sqrt(d_max) * phi_max / (eps + phi_sum)
-        mean[j, 0], mean[j, 1], mean[j, 2] = _unit_or(s0, s1, s2, cur[j, 0], cur[j, 1], cur[j, 2])
+        mean[j, 0], mean[j, 1], mean[j, 2] = _unit_or(s0, s1, s2, cur[j, 0], cur[j, 1], cur[j, 2], total)
     for i in range(m):
         if degenerate[i]:
             continue
-        # The patches holding i are those of the faces of i's ring, which
-        # ascends: a strict < keeps the smallest face index of a tie.
+        # The patches holding i are those of the faces of i's ring, in
+        # ascending order; a later patch wins only by more than TIE, so that
+        # scores equal but for rounding (symmetric patches) keep the first.
         best = np.inf
         k = i
         for p in range(ring_off[i], ring_off[i + 1]):
             j = ring[p]
-            if score[j] < best:
+            if score[j] < best - TIE:
                 best = score[j]
                 k = j
         s = -1.0 if unoriented and (cur[i, 0] * mean[k, 0] + cur[i, 1] * mean[k, 1]
@@ -490,12 +519,16 @@ def _guided_kernel(normals, areas, degenerate, e_off, e_nbr, off, nbr, w_space, 
     m = normals.shape[0]
     cur = normals.copy()
     nxt = np.zeros((m, 3))
-    mark = np.full(m, -1, dtype=np.int64)
+    pos = np.full(m, -1, dtype=np.int64)
+    widest = 0
+    for f in range(m):
+        widest = max(widest, ring_off[f + 1] - ring_off[f])
+    buf = np.empty((widest, 3))
     score = np.empty(m)
     mean = np.zeros((m, 3))
     guide = np.zeros((m, 3))
     for _ in range(iterations):
-        _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, mark, score, mean,
+        _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, pos, buf, score, mean,
                   guide)
         for f in range(m):
             if degenerate[f]:
@@ -507,19 +540,25 @@ def _guided_kernel(normals, areas, degenerate, e_off, e_nbr, off, nbr, w_space, 
             s0 = a * n0
             s1 = a * n1
             s2 = a * n2
+            total = a
             for j in range(off[f], off[f + 1]):
                 g = nbr[j]
                 g0 = cur[g, 0]
                 g1 = cur[g, 1]
                 g2 = cur[g, 2]
                 sign, _ = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
-                _, chord2 = _range_term(guide[f, 0], guide[f, 1], guide[f, 2],
-                                        guide[g, 0], guide[g, 1], guide[g, 2], unoriented)
+                # The chord as a difference: two faces with the same guidance
+                # (duplicates, even reversed ones) get a range weight of
+                # exactly 1.
+                t = _side(guide, f, g, unoriented)
+                chord2 = _chord2(guide[f, 0], guide[f, 1], guide[f, 2],
+                                 t * guide[g, 0], t * guide[g, 1], t * guide[g, 2])
                 w = sign * w_space[j] * math.exp(-chord2 * inv_r)
                 s0 += w * g0
                 s1 += w * g1
                 s2 += w * g2
-            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2)
+                total += abs(w)
+            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2, total)
         cur, nxt = nxt, cur
     return cur
 
@@ -581,6 +620,7 @@ def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_fac
             s0 = a * n0
             s1 = a * n1
             s2 = a * n2
+            total = a
             for k in range(3):
                 v = faces[f, k]
                 for j in range(v_off[v], v_off[v + 1]):
@@ -602,6 +642,7 @@ def _bilateral_kernel(centroids, normals, areas, degenerate, faces, v_off, v_fac
                     s0 += w * g0
                     s1 += w * g1
                     s2 += w * g2
-            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2)
+                    total += abs(w)
+            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2, total)
         cur, nxt = nxt, cur
     return cur
