@@ -299,6 +299,20 @@ def test_noisy_cube_fewer_noise_fragments_same_six_sides(seed):
     assert partition(smoothed.labels) == partition(sides) == partition(plain.labels)
 
 
+@pytest.mark.parametrize("method", ["bilateral", "guided"])
+def test_a_sum_that_cancels_keeps_the_normal(method):
+    # A triangle and its reversed duplicate, with every other neighbour far
+    # out in the spatial scale (weights about 1e-40): the pair's terms cancel
+    # (guided: the same guidance, so range weight 1 each way) and what is
+    # left is far below rounding; both keep their own normals instead of
+    # taking that remainder's direction (NF7).
+    v, f = grid(np.zeros((4, 4)))
+    f = np.vstack([f, f[:1, ::-1]])
+    n = meshseg.filter_normals(v, f, iterations=1, sigma_s=0.05, method=method)
+    plain = face_geometry(v, f)[0]
+    np.testing.assert_allclose(n, plain, rtol=0, atol=1e-12)
+
+
 def test_cli_filter_names_match_the_library():
     from meshseg.cli import NORMAL_FILTERS
     from meshseg.normal_filter import METHODS
