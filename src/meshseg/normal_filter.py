@@ -431,9 +431,14 @@ def _chord2(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True)
-def _side(n, j, a, unoriented):
-    """+1, or -1 when `unoriented` and row a of n points away from row j."""
-    if unoriented and n[j, 0] * n[a, 0] + n[j, 1] * n[a, 1] + n[j, 2] * n[a, 2] < 0.0:
+def _side(j0, j1, j2, a0, a1, a2, unoriented):
+    """+1, or -1 when `unoriented` and a points away from j.
+
+    Scalars, not array rows: numba counts references to an array argument
+    of a helper it does not inline (two atomic operations a call), which
+    cost most of a guidance pass.
+    """
+    if unoriented and j0 * a0 + j1 * a1 + j2 * a2 < 0.0:
         return -1.0
     return 1.0
 
@@ -461,7 +466,7 @@ def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unorien
         for p in range(k):
             a = ring[lo + p]
             pos[a] = lo + p
-            sa = _side(cur, j, a, unoriented)
+            sa = _side(cur[j, 0], cur[j, 1], cur[j, 2], cur[a, 0], cur[a, 1], cur[a, 2], unoriented)
             buf[p, 0] = sa * cur[a, 0]
             buf[p, 1] = sa * cur[a, 1]
             buf[p, 2] = sa * cur[a, 2]
@@ -502,8 +507,7 @@ def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unorien
             if score[j] < best - TIE:
                 best = score[j]
                 k = j
-        s = -1.0 if unoriented and (cur[i, 0] * mean[k, 0] + cur[i, 1] * mean[k, 1]
-                                    + cur[i, 2] * mean[k, 2]) < 0.0 else 1.0
+        s = _side(cur[i, 0], cur[i, 1], cur[i, 2], mean[k, 0], mean[k, 1], mean[k, 2], unoriented)
         guide[i, 0] = s * mean[k, 0]
         guide[i, 1] = s * mean[k, 1]
         guide[i, 2] = s * mean[k, 2]
@@ -550,7 +554,7 @@ def _guided_kernel(normals, areas, degenerate, e_off, e_nbr, off, nbr, w_space, 
                 # The chord as a difference: two faces with the same guidance
                 # (duplicates, even reversed ones) get a range weight of
                 # exactly 1.
-                t = _side(guide, f, g, unoriented)
+                t = _side(guide[f, 0], guide[f, 1], guide[f, 2], guide[g, 0], guide[g, 1], guide[g, 2], unoriented)
                 chord2 = _chord2(guide[f, 0], guide[f, 1], guide[f, 2],
                                  t * guide[g, 0], t * guide[g, 1], t * guide[g, 2])
                 w = sign * w_space[j] * math.exp(-chord2 * inv_r)
