@@ -15,7 +15,7 @@ from conftest import (
     small_meshes,
     subdivided_box,
 )
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 from naive import bilateral_normals
 
@@ -200,6 +200,8 @@ def test_segment_rejects_bad_normal_smoothing():
         meshseg.segment(v, f, normal_smoothing=1.5)
     with pytest.raises(ValueError, match="`normal_filter` must be one of \\('bilateral', 'guided'\\), got 'x'"):
         meshseg.segment(v, f, normal_smoothing=1, normal_filter="x")
+    with pytest.raises(ValueError, match="`normal_filter='guided'` filters nothing with `normal_smoothing=0`"):
+        meshseg.segment(v, f, normal_filter="guided")
 
 
 # --------------------------------------------------------------------------
@@ -210,6 +212,7 @@ def test_segment_rejects_bad_normal_smoothing():
 @given(mesh=small_meshes(), k=st.integers(0, 3), lsc=st.booleans(), unoriented=st.booleans(),
        method=st.sampled_from(["bilateral", "guided"]))
 def test_segment_runs_the_stages_on_the_filtered_normals(mesh, k, lsc, unoriented, method):
+    assume(k > 0 or method == "bilateral")  # guided filtering needs passes
     v, f = mesh
     seg = meshseg.segment(v, f, normal_smoothing=k, lsc=lsc, unoriented=unoriented, region_angle=None,
                           trim_angle=None, normal_filter=method)
@@ -280,6 +283,10 @@ def test_cli_normal_smoothing_reaches_segment(capsys, tmp_path):
     assert code == 0, err
     assert [int(x) for x in (tmp_path / "g" / "nut.seg").read_text().split()] == guided.labels.tolist()
     assert json.loads((tmp_path / "g" / "nut.json").read_text())["parameters"]["normal_filter"] == "guided"
+    code = main(["segment", str(part), "-o", str(tmp_path / "h"), "--normal-filter", "guided"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "argument --normal-filter: guided filtering needs --normal-smoothing K" in err
+    assert not (tmp_path / "h").exists()
     code = main(["segment", str(part), "-o", str(tmp_path / "b"), "--normal-smoothing", "-1"])
     _, err = capsys.readouterr()
     assert code == 2 and "argument --normal-smoothing: must be >= 0, got -1" in err

@@ -308,6 +308,9 @@ def main(argv=None):
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if getattr(args, "normal_filter", "bilateral") != "bilateral" and args.normal_smoothing == 0:
+            parser.error(f"argument --normal-filter: {args.normal_filter} filtering needs "
+                         "--normal-smoothing K with K >= 1")
     except SystemExit as exc:  # --help, --version and usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     debug = getattr(args, "debug", False)

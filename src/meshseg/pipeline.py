@@ -221,8 +221,8 @@ def segment(
         The filter of `normal_smoothing` (`meshseg.filter_normals`'s
         `method`, with its neighbourhood): bilateral, or guided, which keeps
         45-degree chamfers under stronger noise but merges faint creases and
-        thin faces (the README's sharp-noisy-CAD setting uses it). Ignored
-        when `normal_smoothing` is 0.
+        thin faces (the README's sharp-noisy-CAD setting uses it). Anything
+        but the default needs `normal_smoothing` >= 1.
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
@@ -266,6 +266,9 @@ def segment(
     unoriented = check_bool(unoriented, "unoriented")
     normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0)
     normal_filter = check_method(normal_filter, "normal_filter")
+    if normal_filter != "bilateral" and normal_smoothing == 0:
+        raise ValueError(f"`normal_filter={normal_filter!r}` filters nothing with `normal_smoothing=0`; "
+                         "give `normal_smoothing` >= 1")
     params = {
         "tri_angle": tri_angle,
         "lsc": lsc,
