@@ -244,11 +244,12 @@ def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma
         f_off, f_nbr, f_w = off, nbr, w_space
         if neighborhood == "vertex":
             f_off, f_nbr, f_w = _spatial_weights(ring_off, ring, centroids, areas, inv_s)
-        return _guided_kernel(normals, areas, degenerate, off, nbr, f_off, f_nbr, f_w, ring_off, ring,
-                              iterations, inv_r, GUIDED_EPS, unoriented)
+        return _lists_kernel(normals, areas, degenerate, f_off, f_nbr, f_w, iterations, inv_r, unoriented, True,
+                             off, nbr, ring_off, ring, GUIDED_EPS)
     if neighborhood == "edge":
-        return _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r,
-                                       unoriented)
+        # (the patch arguments are unused without guidance)
+        return _lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r, unoriented, False,
+                             off, nbr, off, nbr, GUIDED_EPS)
     return _bilateral_kernel(
         centroids,
         normals,
@@ -324,12 +325,29 @@ def _unit_or(s0, s1, s2, n0, n1, n2, weight):
 
 
 @njit(cache=True)
-def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r, unoriented):
-    """`_bilateral_kernel` over precomputed neighbour lists and spatial weights."""
+def _lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r, unoriented, guided,
+                  e_off, e_nbr, ring_off, ring, eps):
+    """`_bilateral_kernel` over precomputed neighbour lists and spatial
+    weights; when `guided`, the range term is on guidance normals,
+    recomputed from the current normals every pass (the patches' edges are
+    ``e_off``/``e_nbr``, their faces ``ring_off``/``ring``)."""
     m = normals.shape[0]
     cur = normals.copy()
     nxt = np.zeros((m, 3))
+    # The guidance's scratch (empty unless guided).
+    n_g = m if guided else 0
+    pos = np.full(n_g, -1, dtype=np.int64)
+    widest = 0
+    for f in range(n_g):
+        widest = max(widest, ring_off[f + 1] - ring_off[f])
+    buf = np.empty((widest, 3))
+    score = np.empty(n_g)
+    mean = np.zeros((n_g, 3))
+    guide = np.zeros((n_g, 3))
     for _ in range(iterations):
+        if guided:
+            _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, pos, buf, score,
+                      mean, guide)
         for f in range(m):
             if degenerate[f]:
                 continue
@@ -347,6 +365,14 @@ def _bilateral_lists_kernel(normals, areas, degenerate, off, nbr, w_space, itera
                 g1 = cur[g, 1]
                 g2 = cur[g, 2]
                 sign, chord2 = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
+                if guided:
+                    # The chord as a difference: two faces with the same
+                    # guidance (duplicates, even reversed ones) get a range
+                    # weight of exactly 1.
+                    t = _side(guide[f, 0], guide[f, 1], guide[f, 2], guide[g, 0], guide[g, 1], guide[g, 2],
+                              unoriented)
+                    chord2 = _chord2(guide[f, 0], guide[f, 1], guide[f, 2],
+                                     t * guide[g, 0], t * guide[g, 1], t * guide[g, 2])
                 w = sign * w_space[j] * math.exp(-chord2 * inv_r)
                 s0 += w * g0
                 s1 += w * g1
@@ -511,60 +537,6 @@ def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unorien
         guide[i, 0] = s * mean[k, 0]
         guide[i, 1] = s * mean[k, 1]
         guide[i, 2] = s * mean[k, 2]
-
-
-@njit(cache=True)
-def _guided_kernel(normals, areas, degenerate, e_off, e_nbr, off, nbr, w_space, ring_off, ring, iterations,
-                   inv_r, eps, unoriented):
-    """`_bilateral_lists_kernel` with the range term on guidance normals,
-    recomputed from the current normals every pass. ``e_off``/``e_nbr`` are
-    the edge neighbours (the patches' edges), ``off``/``nbr``/``w_space``
-    the filter's neighbourhood."""
-    m = normals.shape[0]
-    cur = normals.copy()
-    nxt = np.zeros((m, 3))
-    pos = np.full(m, -1, dtype=np.int64)
-    widest = 0
-    for f in range(m):
-        widest = max(widest, ring_off[f + 1] - ring_off[f])
-    buf = np.empty((widest, 3))
-    score = np.empty(m)
-    mean = np.zeros((m, 3))
-    guide = np.zeros((m, 3))
-    for _ in range(iterations):
-        _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, pos, buf, score, mean,
-                  guide)
-        for f in range(m):
-            if degenerate[f]:
-                continue
-            n0 = cur[f, 0]
-            n1 = cur[f, 1]
-            n2 = cur[f, 2]
-            a = areas[f]
-            s0 = a * n0
-            s1 = a * n1
-            s2 = a * n2
-            total = a
-            for j in range(off[f], off[f + 1]):
-                g = nbr[j]
-                g0 = cur[g, 0]
-                g1 = cur[g, 1]
-                g2 = cur[g, 2]
-                sign, _ = _range_term(n0, n1, n2, g0, g1, g2, unoriented)
-                # The chord as a difference: two faces with the same guidance
-                # (duplicates, even reversed ones) get a range weight of
-                # exactly 1.
-                t = _side(guide[f, 0], guide[f, 1], guide[f, 2], guide[g, 0], guide[g, 1], guide[g, 2], unoriented)
-                chord2 = _chord2(guide[f, 0], guide[f, 1], guide[f, 2],
-                                 t * guide[g, 0], t * guide[g, 1], t * guide[g, 2])
-                w = sign * w_space[j] * math.exp(-chord2 * inv_r)
-                s0 += w * g0
-                s1 += w * g1
-                s2 += w * g2
-                total += abs(w)
-            nxt[f, 0], nxt[f, 1], nxt[f, 2] = _unit_or(s0, s1, s2, n0, n1, n2, total)
-        cur, nxt = nxt, cur
-    return cur
 
 
 @njit(cache=True)
