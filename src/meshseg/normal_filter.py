@@ -243,7 +243,7 @@ def _filter(vertices, faces, topo, normals, areas, degenerate, iterations, sigma
         ring_off, ring = _vertex_rings(faces, topo.vertex_face_offsets, topo.vertex_faces, degenerate)
         f_off, f_nbr, f_w = off, nbr, w_space
         if neighborhood == "vertex":
-            f_off, f_nbr, f_w = _spatial_weights(ring_off, ring, centroids, areas, inv_s)
+            f_off, f_nbr, f_w = ring_off, ring, _spatial_weights(ring_off, ring, centroids, areas, inv_s)
         return _lists_kernel(normals, areas, degenerate, f_off, f_nbr, f_w, iterations, inv_r, unoriented, True,
                              off, nbr, ring_off, ring, GUIDED_EPS)
     if neighborhood == "edge":
@@ -328,7 +328,7 @@ def _unit_or(s0, s1, s2, n0, n1, n2, weight):
 def _lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv_r, unoriented, guided,
                   e_off, e_nbr, ring_off, ring, eps):
     """`_bilateral_kernel` over precomputed neighbour lists and spatial
-    weights; when `guided`, the range term is on guidance normals,
+    weights (an entry for the face itself is skipped); when `guided`, the range term is on guidance normals,
     recomputed from the current normals every pass (the patches' edges are
     ``e_off``/``e_nbr``, their faces ``ring_off``/``ring``)."""
     m = normals.shape[0]
@@ -361,6 +361,8 @@ def _lists_kernel(normals, areas, degenerate, off, nbr, w_space, iterations, inv
             total = a
             for j in range(off[f], off[f + 1]):
                 g = nbr[j]
+                if g == f:  # (a vertex ring holds the face itself)
+                    continue
                 g0 = cur[g, 0]
                 g1 = cur[g, 1]
                 g2 = cur[g, 2]
@@ -427,16 +429,12 @@ def _vertex_rings(faces, v_off, v_faces, degenerate):
 
 @njit(cache=True)
 def _spatial_weights(ring_off, ring, centroids, areas, inv_s):
-    """The vertex rings without the faces themselves, as neighbour lists
-    with ``A_j * exp(-|c_i - c_j|^2 * inv_s)`` (`_edge_neighbours`'s layout)."""
+    """``A_j * exp(-|c_i - c_j|^2 * inv_s)`` for every entry j of face i's
+    vertex ring, aligned with `ring` (the ring serves as the neighbour list;
+    `_lists_kernel` skips the face itself)."""
     m = ring_off.shape[0] - 1
-    off = np.zeros(m + 1, dtype=np.int64)
+    w_space = np.zeros(ring.shape[0])
     for f in range(m):
-        off[f + 1] = off[f] + max(ring_off[f + 1] - ring_off[f] - 1, 0)
-    nbr = np.empty(off[m], dtype=np.int64)
-    w_space = np.empty(off[m])
-    for f in range(m):
-        t = off[f]
         for j in range(ring_off[f], ring_off[f + 1]):
             g = ring[j]
             if g == f:
@@ -444,10 +442,8 @@ def _spatial_weights(ring_off, ring, centroids, areas, inv_s):
             e0 = centroids[f, 0] - centroids[g, 0]
             e1 = centroids[f, 1] - centroids[g, 1]
             e2 = centroids[f, 2] - centroids[g, 2]
-            nbr[t] = g
-            w_space[t] = areas[g] * math.exp(-(e0 * e0 + e1 * e1 + e2 * e2) * inv_s)
-            t += 1
-    return off, nbr, w_space
+            w_space[j] = areas[g] * math.exp(-(e0 * e0 + e1 * e1 + e2 * e2) * inv_s)
+    return w_space
 
 
 @njit(cache=True)
