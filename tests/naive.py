@@ -206,8 +206,9 @@ def guidance_normals(faces, normals, areas, degenerate, unoriented, eps=1e-3):
     over its member pairs and over its edges (two members sharing two
     corners). Each face's guidance is the area-weighted mean normal of the
     patch with the smallest H among those holding it, scanned in ascending
-    face order, a later patch winning only by more than 1e-12. Unoriented, members are flipped to agree with the patch's
-    face, and the guidance to agree with the face's normal.
+    face order, a later patch winning only by more than 1e-12. Unoriented,
+    members are flipped to agree with the patch's face, and the guidance to
+    agree with the face's normal.
     """
     m = len(faces)
     corner_sets = [set(int(x) for x in f) for f in faces]

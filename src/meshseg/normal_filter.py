@@ -68,7 +68,10 @@ feature), so the filter removes most of the noise, not all of it.
 Cost: O(m * neighbourhood) a pass. The edge neighbourhood keeps its
 neighbour lists and spatial weights (56 bytes a face) and needs one ``exp``
 per neighbour and pass; the vertex neighbourhood walks the vertex stars of
-the three corners every pass.
+the three corners every pass. Guided filtering keeps every face's vertex
+ring (about 13 faces) with a spatial weight per entry, and scores every
+patch again each pass (O(m * ring^2)); a pass takes about eight times as
+long as a bilateral one.
 """
 
 from __future__ import annotations
