@@ -9,7 +9,8 @@ Writes Markdown tables (machine, date and versions at the top) to
    (``region_angle=None``).
 2. Noisy CAD: the same models remeshed to near-uniform triangles
    (pymeshlab's isotropic explicit remeshing when importable, otherwise
-   ``trimesh.remesh.subdivide_to_size``), labels carried over by the nearest
+   ``trimesh.remesh.subdivide_to_size``), refined where the remesh does not
+   follow the part (`faithful_remesh`), labels carried over by the nearest
    point of the original surface, then Gaussian vertex noise of X % of the
    mean edge length (X = 0, 2, 5, 10; 3 seeds).
 3. The paper's icosahedron per stage (flat 4x subdivided, 5,120 triangles;
@@ -215,21 +216,76 @@ def _point_triangle_sqdist(p, a, b, c, ab, ac):
     return dot(diff, diff)
 
 
-def transfer_labels(v0, f0, v1, f1, labels):
-    """Label of each new face = label of the original triangle closest to its centroid.
+def transfer_index(v0, f0, v1, f1):
+    """Index of the original triangle each new face takes its label from.
 
-    Original triangles within 1e-6 of the bounding-box diagonal of the
-    closest one tie, and the tie goes to the one whose normal agrees best
-    with the new face's: where two bodies of a part touch, their coincident
-    faces point opposite ways and a face takes the label of its own side.
+    The original triangle closest to the new face's centroid; original
+    triangles within 1e-6 of the bounding-box diagonal of the closest one
+    tie, and the tie goes to the one whose normal agrees best with the new
+    face's: where two bodies of a part touch, their coincident faces point
+    opposite ways and a face takes the label of its own side.
     """
     from meshseg.geometry import face_geometry
 
     n0 = face_geometry(v0, f0)[0]
     n1 = face_geometry(v1, f1)[0]
     tie = 1e-6 * float(np.linalg.norm(v0.max(axis=0) - v0.min(axis=0)))
-    idx = closest_triangle(v1[f1].mean(axis=1), v0[f0], point_normals=n1, tri_normals=n0, tie=tie)
-    return np.asarray(labels)[idx]
+    return closest_triangle(v1[f1].mean(axis=1), v0[f0], point_normals=n1, tri_normals=n0, tie=tie)
+
+
+def transfer_labels(v0, f0, v1, f1, labels):
+    """Label of each new face = label of its original triangle (`transfer_index`)."""
+    return np.asarray(labels)[transfer_index(v0, f0, v1, f1)]
+
+
+def unfaithful_area(v0, f0, v1, f1, idx, feature_deg=20.0):
+    """Area fraction of new faces whose normal is over `feature_deg` from their original triangle's."""
+    from meshseg.geometry import face_geometry
+
+    n0 = face_geometry(v0, f0)[0]
+    n1, a1, _ = face_geometry(v1, f1)
+    off = np.einsum("ij,ij->i", n1, n0[idx]) < np.cos(np.radians(feature_deg))
+    return float(a1[off].sum() / a1.sum())
+
+
+# A remesh is faithful when at most this fraction of its area has normals
+# further than the feature angle from the original surface under them.
+FAITHFUL = 0.0025
+REFINE_STEPS = 3
+
+
+def faithful_remesh(v0, f0, target_pct):
+    """Remesh at `target_pct`, refined where the remesh does not follow the part.
+
+    A target edge longer than a part's thinnest walls folds them: their
+    triangles then face 55-130 degrees away from the surface they stand
+    for, and the carried-over labels describe a surface that is not there.
+    So while the unfaithful area (`unfaithful_area`) is above `FAITHFUL`,
+    the target edge is divided by sqrt 2 (at most `REFINE_STEPS` times), and
+    a refinement is kept only when it at least halves that area: when it
+    does not, the deviation does not come from the resolution. The rule
+    looks at the remesh and the original only, never at a segmentation.
+
+    Returns (v, f, idx, target, tried) with `idx` the original triangle of
+    each face (`transfer_index`) and `tried` a list of (target, unfaithful
+    area) for every resolution remeshed.
+    """
+    v, f = remesh(v0, f0, target_pct)
+    idx = transfer_index(v0, f0, v, f)
+    bad = unfaithful_area(v0, f0, v, f, idx)
+    tried = [(target_pct, bad)]
+    for _ in range(REFINE_STEPS):
+        if bad <= FAITHFUL:
+            break
+        finer = target_pct / np.sqrt(2.0)
+        v2, f2 = remesh(v0, f0, finer)
+        idx2 = transfer_index(v0, f0, v2, f2)
+        bad2 = unfaithful_area(v0, f0, v2, f2, idx2)
+        tried.append((finer, bad2))
+        if bad2 > bad / 2:
+            break
+        v, f, idx, bad, target_pct = v2, f2, idx2, bad2, finer
+    return v, f, idx, target_pct, tried
 
 
 def icosahedron_5120():
@@ -536,15 +592,16 @@ def section_noisy(args, log, tally):
     xs = (0.0, 2.0, 5.0, 10.0)
     seeds = range(1 if args.quick else 3)
     target = 3.0 if args.quick else 1.5
-    rows, summary = [], []
+    rows, summary, remeshes = [], [], []
     for name, off in cad_models(args.data):
         v0, f0, sharp0, patch0 = load_cad(off)
         t = time.perf_counter()
-        v, f = remesh(v0, f0, target)
+        v, f, idx, used, tried = faithful_remesh(v0, f0, target)
         t_remesh = time.perf_counter() - t
-        sharp = transfer_labels(v0, f0, v, f, sharp0)
+        sharp = np.asarray(sharp0)[idx]
         n_truth = len(np.unique(sharp))
-        log(f"noisy {name}: remeshed {len(f0)} -> {len(f)} faces in {t_remesh:.1f} s")
+        remeshes.append((name, len(f), used, tried))
+        log(f"noisy {name}: remeshed {len(f0)} -> {len(f)} faces at {used:.3g}% in {t_remesh:.1f} s")
         for x in xs:
             runs = {}
             for seed in seeds if x > 0 else range(1):
@@ -580,7 +637,8 @@ def section_noisy(args, log, tally):
         f"## 2. Noisy CAD, remeshed with {remesher_name()}",
         "",
         f"Each model of section 1 remeshed to near-uniform triangles (target edge {target:g} % of the "
-        "bounding-box diagonal, 10 iterations, feature angle 20 deg), `.sharp.seg` carried over to "
+        "bounding-box diagonal, 10 iterations, feature angle 20 deg; refined where the remesh does "
+        "not follow the part, see below), `.sharp.seg` carried over to "
         "each new face from the original triangle closest to its centroid (exact point-triangle "
         "distance; triangles within 1e-6 of the diagonal of the closest tie, and the one whose "
         "normal agrees best wins, so that where two bodies touch a face keeps its own side's "
@@ -594,6 +652,19 @@ def section_noisy(args, log, tally):
         "`.sharp.seg` labels that survived the remesh. Measures are means over seeds. "
         "Target at X = 5 and 10: region count within 10 % and RI error <= 1 % "
         "(checked on the mean count and the worst seed's RI error).",
+        "",
+        "Remesh resolution. A target edge longer than a part's thinnest walls folds them, and the "
+        "carried-over labels then describe a surface that is not there. The *unfaithful area* of a "
+        "remesh is the fraction of its area whose face normals are more than the feature angle "
+        "(20 deg) from the normal of the original triangle each face takes its label from. While it "
+        f"is above {100 * FAITHFUL:g} %, the target edge is divided by sqrt 2 (at most "
+        f"{REFINE_STEPS} times), and a refinement is kept only when it at least halves the unfaithful "
+        "area (otherwise the deviation does not come from the resolution). The rule looks at the "
+        "remesh and the original only, never at a segmentation.",
+        "",
+        table(["model", "faces", "target edge used", "unfaithful area at each target tried"],
+              [[name, nf, f"{used:.3g} %", ", ".join(f"{t:.3g} %: {100 * b:.3f} %" for t, b in tried)]
+               for name, nf, used, tried in remeshes]),
         peers_note(),
         "",
         table(head, rows),
