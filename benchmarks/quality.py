@@ -233,11 +233,6 @@ def transfer_index(v0, f0, v1, f1):
     return closest_triangle(v1[f1].mean(axis=1), v0[f0], point_normals=n1, tri_normals=n0, tie=tie)
 
 
-def transfer_labels(v0, f0, v1, f1, labels):
-    """Label of each new face = label of its original triangle (`transfer_index`)."""
-    return np.asarray(labels)[transfer_index(v0, f0, v1, f1)]
-
-
 def unfaithful_area(v0, f0, v1, f1, idx, feature_deg=20.0):
     """Area fraction of new faces whose normal is over `feature_deg` from their original triangle's."""
     from meshseg.geometry import face_geometry
@@ -258,7 +253,7 @@ def faithful_remesh(v0, f0, target_pct):
     """Remesh at `target_pct`, refined where the remesh does not follow the part.
 
     A target edge longer than a part's thinnest walls folds them: their
-    triangles then face 55-130 degrees away from the surface they stand
+    triangles then face up to 174 degrees away from the surface they stand
     for, and the carried-over labels describe a surface that is not there.
     So while the unfaithful area (`unfaithful_area`) is above `FAITHFUL`,
     the target edge is divided by sqrt 2 (at most `REFINE_STEPS` times), and
