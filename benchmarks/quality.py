@@ -260,6 +260,9 @@ def faithful_remesh(v0, f0, target_pct):
     a refinement is kept only when it at least halves that area: when it
     does not, the deviation does not come from the resolution. The rule
     looks at the remesh and the original only, never at a segmentation.
+    It sees folded triangles, not features the remesh dropped: a wall that
+    disappears leaves no face to measure (truth regions lost that way show
+    as fewer truth regions in the tables).
 
     Returns (v, f, idx, target, tried) with `idx` the original triangle of
     each face (`transfer_index`) and `tried` a list of (target, unfaithful
@@ -655,7 +658,8 @@ def section_noisy(args, log, tally):
         f"is above {100 * FAITHFUL:g} %, the target edge is divided by sqrt 2 (at most "
         f"{REFINE_STEPS} times), and a refinement is kept only when it at least halves the unfaithful "
         "area (otherwise the deviation does not come from the resolution). The rule looks at the "
-        "remesh and the original only, never at a segmentation.",
+        "remesh and the original only, never at a segmentation. It sees folded triangles, not "
+        "features the remesh dropped (those show as fewer truth regions).",
         "",
         table(["model", "faces", "target edge used", "unfaithful area at each target tried"],
               [[name, nf, f"{used:.3g} %", ", ".join(f"{t:.3g} %: {100 * b:.3f} %" for t, b in tried)]
