@@ -295,6 +295,11 @@ def test_evaluate_prints_the_psb_measures(capsys, tmp_path):
     code, out, err = run(capsys, "evaluate", off, patch, patch, DATA / "0-0-1-2-4-23.sharp.seg")
     assert code == 0, err
     assert "Rand index error (1 - RI)  0.0000" in out and "mean over 2" in out
+    # The part's true faces are planes: no distortion, for LABELS (= the truth) or the truth.
+    lines = out.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("L2,1 normal distortion"))
+    assert float(lines[i].split()[-1]) < 1e-9 and lines[i + 1].split()[:4] == ["of", "the", "ground", "truth"]
+    assert float(lines[i + 1].split()[-2]) < 1e-9
     mine = tmp_path / "one.seg"
     mine.write_text("0\n" * 72)
     code, out, _ = run(capsys, "evaluate", off, mine, patch, "--json")
@@ -305,6 +310,8 @@ def test_evaluate_prints_the_psb_measures(capsys, tmp_path):
     assert got.keys() == want.keys()
     for key, value in want.items():
         assert got[key] == (None if isinstance(value, float) and np.isnan(value) else pytest.approx(value))
+    # One region for a part with 18 planes: the normals scatter, the truth's do not.
+    assert got["l21_distortion"] > 1.0 and got["l21_distortion_ground_truth"] < 1e-9
     short = tmp_path / "short.seg"
     short.write_text("0\n1\n")
     code, _, err = run(capsys, "evaluate", off, short, patch)

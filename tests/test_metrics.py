@@ -404,6 +404,11 @@ def test_evaluate_averages_references():
     assert out["n_regions"] == 2
     assert out["n_regions_ground_truth"] == pytest.approx((2 + 2 + 1) / 3)
     assert out["n_ground_truths"] == 3
+    # Distortions: of the labelling itself, and the references' mean beside it.
+    assert out["l21_distortion"] == M.l21_distortion(v, f, a)
+    assert out["l2_distortion"] == M.l2_distortion(v, f, a)
+    assert out["l21_distortion_ground_truth"] == pytest.approx(np.mean([M.l21_distortion(v, f, r) for r in refs]))
+    assert out["l2_distortion_ground_truth"] == pytest.approx(np.mean([M.l2_distortion(v, f, r) for r in refs]))
     # A single labelling, as an array or a flat list, is one reference.
     single = M.evaluate(v, f, a, refs[0])
     assert single == M.evaluate(v, f, a, [0, 0, 0, 1])

@@ -719,6 +719,10 @@ _MEASURES = (
     ("gce", "global consistency error"),
     ("lce", "local consistency error"),
 )
+_DISTORTIONS = (
+    ("l21_distortion", "L2,1 normal distortion"),
+    ("l2_distortion", "L2 plane distortion"),
+)
 
 
 def _cmd_evaluate(args):
@@ -744,6 +748,11 @@ def _cmd_evaluate(args):
         "regions in ground truth",
         f"{scores['n_regions_ground_truth']:.4g} (mean over {scores['n_ground_truths']})",
     ))
+    # Distortions are in the mesh's units (area, length to the fourth):
+    # LABELS' beside the ground truths' mean, to compare with.
+    for key, title in _DISTORTIONS:
+        rows.append((title, f"{scores[key]:.4g}"))
+        rows.append(("  of the ground truth", f"{scores[key + '_ground_truth']:.4g} (mean)"))
     width = max(len(r[0]) for r in rows)
     print(f"{args.labels} against {len(truths)} ground truth(s), {mesh.n_faces:,} triangles")
     print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))

@@ -627,10 +627,16 @@ def evaluate(vertices, faces, labels, ground_truths):
     dict
         ``cut_discrepancy``, ``hamming``, ``hamming_rm``, ``hamming_rf``,
         ``rand_index_error``, ``gce``, ``lce`` (means over the references),
-        ``n_regions`` (of `labels`), ``n_regions_ground_truth`` (mean) and
-        ``n_ground_truths``. ``cut_discrepancy`` averages only the
-        references for which it is defined (see `cut_discrepancy`) and is
-        NaN when it is defined for none.
+        ``n_regions`` (of `labels`), ``n_regions_ground_truth`` (mean),
+        ``n_ground_truths``, ``l21_distortion`` and ``l2_distortion`` (of
+        `labels`, see `l21_distortion` and `l2_distortion`) and
+        ``l21_distortion_ground_truth`` and ``l2_distortion_ground_truth``
+        (means over the references), which need no reference to compare
+        with but say whether `labels` describes the surface with flatter
+        or more coherent regions than the references do.
+        ``cut_discrepancy`` averages only the references for which it is
+        defined (see `cut_discrepancy`) and is NaN when it is defined for
+        none.
 
     Raises
     ------
@@ -663,6 +669,8 @@ def evaluate(vertices, faces, labels, ground_truths):
                 "gce": ce.gce,
                 "lce": ce.lce,
                 "n_regions_ground_truth": float(kb),
+                "l21_distortion_ground_truth": l21_distortion(mesh.vertices, mesh.faces, b),
+                "l2_distortion_ground_truth": l2_distortion(mesh.vertices, mesh.faces, b),
             }
         )
     out = {}
@@ -672,6 +680,8 @@ def evaluate(vertices, faces, labels, ground_truths):
         out[key] = float(vals.mean()) if vals.size else float("nan")
     out["n_regions"] = k
     out["n_ground_truths"] = len(refs)
+    out["l21_distortion"] = l21_distortion(mesh.vertices, mesh.faces, lab)
+    out["l2_distortion"] = l2_distortion(mesh.vertices, mesh.faces, lab)
     return out
 
 
