@@ -511,6 +511,12 @@ def _consistency(a, b, kb):
 # --------------------------------------------------------------------------
 
 
+def _sum_by(lab, values, k):
+    """(k, c) column sums of the (m, c) `values` over the rows of each label
+    (``np.add.at`` without its per-element cost: one bincount a column)."""
+    return np.stack([np.bincount(lab, weights=values[:, j], minlength=k) for j in range(values.shape[1])], axis=1)
+
+
 def l21_distortion(vertices, faces, labels):
     """L2,1 (normal) distortion of a labelling ([2]_, section 2.2).
 
@@ -540,8 +546,7 @@ def l21_distortion(vertices, faces, labels):
     lab, k = mesh.labels(labels, "labels")
     normals, _, _ = face_geometry(mesh.vertices, mesh.faces)
     w = np.where(mesh.degenerate, 0.0, mesh.areas)
-    s = np.zeros((k, 3))
-    np.add.at(s, lab, w[:, None] * normals)
+    s = _sum_by(lab, w[:, None] * normals, k)
     length = np.linalg.norm(s, axis=1)
     unit = np.divide(s, length[:, None], out=np.zeros_like(s), where=length[:, None] > 0)
     diff = normals - unit[lab]
@@ -585,18 +590,15 @@ def l2_distortion(vertices, faces, labels):
     corners = mesh.vertices[mesh.faces]  # (m, 3, 3)
     a = mesh.areas
     area = np.bincount(lab, weights=a, minlength=k)
-    first = np.zeros((k, 3))
-    np.add.at(first, lab, a[:, None] * corners.mean(axis=1))
+    centre = corners.mean(axis=1)
+    first = _sum_by(lab, a[:, None] * centre, k)
     # A region of zero area has no centroid; any point gives it 0.
-    plain = np.zeros((k, 3))
-    np.add.at(plain, lab, corners.mean(axis=1))
-    plain /= np.bincount(lab, minlength=k)[:, None]
+    plain = _sum_by(lab, centre, k) / np.bincount(lab, minlength=k)[:, None]
     c = np.divide(first, area[:, None], out=plain, where=area[:, None] > 0)
     q = corners - c[lab][:, None, :]
     s = q.sum(axis=1)
     second = np.einsum("fki,fkj->fij", q, q) + np.einsum("fi,fj->fij", s, s)
-    cov = np.zeros((k, 3, 3))
-    np.add.at(cov, lab, (a / 12.0)[:, None, None] * second)
+    cov = _sum_by(lab, ((a / 12.0)[:, None, None] * second).reshape(-1, 9), k).reshape(k, 3, 3)
     # The first moment about c is zero, so cov is already centred.
     lam = np.linalg.eigvalsh(cov)[:, 0]
     return float(np.maximum(lam, 0.0).sum())
