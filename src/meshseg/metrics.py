@@ -80,7 +80,7 @@ class _Mesh:
     def __init__(self, vertices, faces):
         self.vertices, self.faces = check_mesh(vertices, faces)
         self.n_faces = self.faces.shape[0]
-        _, self.areas, self.degenerate = face_geometry(self.vertices, self.faces)
+        self.normals, self.areas, self.degenerate = face_geometry(self.vertices, self.faces)
         self._topology = None
         self._graph = None
         self._radius = None
@@ -544,7 +544,11 @@ def l21_distortion(vertices, faces, labels):
     """
     mesh = _Mesh(vertices, faces)
     lab, k = mesh.labels(labels, "labels")
-    normals, _, _ = face_geometry(mesh.vertices, mesh.faces)
+    return _l21(mesh, lab, k)
+
+
+def _l21(mesh, lab, k):
+    normals = mesh.normals
     w = np.where(mesh.degenerate, 0.0, mesh.areas)
     s = _sum_by(lab, w[:, None] * normals, k)
     length = np.linalg.norm(s, axis=1)
@@ -587,6 +591,10 @@ def l2_distortion(vertices, faces, labels):
     """
     mesh = _Mesh(vertices, faces)
     lab, k = mesh.labels(labels, "labels")
+    return _l2(mesh, lab, k)
+
+
+def _l2(mesh, lab, k):
     corners = mesh.vertices[mesh.faces]  # (m, 3, 3)
     a = mesh.areas
     area = np.bincount(lab, weights=a, minlength=k)
@@ -671,8 +679,8 @@ def evaluate(vertices, faces, labels, ground_truths):
                 "gce": ce.gce,
                 "lce": ce.lce,
                 "n_regions_ground_truth": float(kb),
-                "l21_distortion_ground_truth": l21_distortion(mesh.vertices, mesh.faces, b),
-                "l2_distortion_ground_truth": l2_distortion(mesh.vertices, mesh.faces, b),
+                "l21_distortion_ground_truth": _l21(mesh, b, kb),
+                "l2_distortion_ground_truth": _l2(mesh, b, kb),
             }
         )
     out = {}
@@ -682,8 +690,8 @@ def evaluate(vertices, faces, labels, ground_truths):
         out[key] = float(vals.mean()) if vals.size else float("nan")
     out["n_regions"] = k
     out["n_ground_truths"] = len(refs)
-    out["l21_distortion"] = l21_distortion(mesh.vertices, mesh.faces, lab)
-    out["l2_distortion"] = l2_distortion(mesh.vertices, mesh.faces, lab)
+    out["l21_distortion"] = _l21(mesh, lab, k)
+    out["l2_distortion"] = _l2(mesh, lab, k)
     return out
 
 
