@@ -268,22 +268,26 @@ def faithful_remesh(v0, f0, target_pct):
     each face (`transfer_index`) and `tried` a list of (target, unfaithful
     area) for every resolution remeshed.
     """
-    v, f = remesh(v0, f0, target_pct)
-    idx = transfer_index(v0, f0, v, f)
-    bad = unfaithful_area(v0, f0, v, f, idx)
-    tried = [(target_pct, bad)]
+
+    def attempt(target):
+        v, f = remesh(v0, f0, target)
+        idx = transfer_index(v0, f0, v, f)
+        return (v, f, idx), unfaithful_area(v0, f0, v, f, idx)
+
+    target = target_pct
+    mesh, bad = attempt(target)
+    tried = [(target, bad)]
     for _ in range(REFINE_STEPS):
         if bad <= FAITHFUL:
             break
-        finer = target_pct / np.sqrt(2.0)
-        v2, f2 = remesh(v0, f0, finer)
-        idx2 = transfer_index(v0, f0, v2, f2)
-        bad2 = unfaithful_area(v0, f0, v2, f2, idx2)
-        tried.append((finer, bad2))
-        if bad2 > bad / 2:
+        finer = target / np.sqrt(2.0)
+        finer_mesh, finer_bad = attempt(finer)
+        tried.append((finer, finer_bad))
+        if finer_bad > bad / 2:
             break
-        v, f, idx, bad, target_pct = v2, f2, idx2, bad2, finer
-    return v, f, idx, target_pct, tried
+        target, mesh, bad = finer, finer_mesh, finer_bad
+    v, f, idx = mesh
+    return v, f, idx, target, tried
 
 
 def icosahedron_5120():
