@@ -11,7 +11,21 @@ and compiling resets its high-water mark through ``/proc/self/clear_refs``
 and reports ``VmHWM - VmRSS`` around one ``segment`` call, after handing
 the memory it freed earlier back to the OS).
 
-Run: ``python benchmarks/bench_engine.py [--repeat 3] [--trim]``.
+With ``--rounds R`` the meshes' processes run R times in turn (82k, 1.31M,
+82k, 1.31M, ...), so that a change in the machine's load between them
+touches every mesh alike; each table row is then the mesh's fastest round
+(its peak memory the largest of any round), and the growth of the time per
+face from 82k to 1.31M faces is printed for every round beside the one of
+the fastest times.
+
+``--latency`` also prints this machine's random-access latency against
+working-set size (a pointer chase through one int64 per 64-byte line, in
+random order), which sets how the time per face grows: the arrays the
+stage-1 merge loop reads in random order take about 115 bytes a face
+(links, member lists, region records, normals, hull pool), 9.5 MB at 82k
+faces and 150 MB at 1.31M.
+
+Run: ``python benchmarks/bench_engine.py [--repeat 3] [--rounds 1] [--trim] [--latency]``.
 """
 
 from __future__ import annotations
@@ -155,6 +169,29 @@ def _peak_bytes(fn):
     return (peak - base) * 1024
 
 
+def latency_ns(megabytes, steps=2_000_000, seed=0):
+    """Nanoseconds per dependent load of a random cyclic walk over `megabytes`."""
+    from numba import njit
+
+    @njit(cache=False)
+    def chase(nxt, steps):
+        x = 0
+        for _ in range(steps):
+            x = nxt[x]
+        return x
+
+    lines = max(2, int(megabytes * 2**20 // 64))
+    order = np.random.default_rng(seed).permutation(lines)
+    succ = np.empty(lines, dtype=np.int64)
+    succ[order] = np.roll(order, -1)
+    walk = np.zeros(lines * 8, dtype=np.int64)  # one used int64 per 64-byte line
+    walk[::8] = succ * 8
+    chase(walk, 1000)
+    t0 = time.perf_counter()
+    chase(walk, steps)
+    return (time.perf_counter() - t0) / steps * 1e9
+
+
 def _small():
     import trimesh
 
@@ -165,7 +202,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--trim", action="store_true", help="include stage 3 in the meshseg time")
+    ap.add_argument("--rounds", type=int, default=1, help="run every mesh's process this many times, in turn")
     ap.add_argument("--meshes", nargs="*", default=["icosphere6", "icosphere7", "icosphere8", "box400k"])
+    ap.add_argument("--latency", action="store_true", help="also print the random-access latency by working-set size")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
@@ -183,18 +222,26 @@ def main(argv=None):
             cmd.append("--trim")
         out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
         compile_s = json.loads(out.strip().splitlines()[-1])["first_call_s"]
+    if args.rounds < 1:
+        ap.error("--rounds must be at least 1")
+    runs = {name: [] for name in args.meshes}
+    for _ in range(args.rounds):
+        for name in args.meshes:
+            cmd = [sys.executable, __file__, "--one", name, "--repeat", str(args.repeat)]
+            if args.trim:
+                cmd.append("--trim")
+            out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+            runs[name].append(json.loads(out.strip().splitlines()[-1]))
     for name in args.meshes:
-        cmd = [sys.executable, __file__, "--one", name, "--repeat", str(args.repeat)]
-        if args.trim:
-            cmd.append("--trim")
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-        rows.append(json.loads(out.strip().splitlines()[-1]))
+        row = dict(min(runs[name], key=lambda r: r["meshseg_s"]))
+        row["peak_bytes_per_face"] = max(r["peak_bytes_per_face"] for r in runs[name])
+        rows.append(row)
     print(f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}")
     what = "stages 1+2+3" if args.trim else "stages 1+2"
     print(f"meshseg = {what} from arrays (normals and adjacency included); "
           "trimesh = face_adjacency + face_adjacency_angles on a fresh Trimesh; best of "
-          f"{args.repeat}")
+          f"{args.repeat}" + (f" calls in each of {args.rounds} rounds" if args.rounds > 1 else ""))
     print()
     head = "| mesh | faces | stage 1 s | stage 2 s |"
     rule = "|---|---|---|---|"
@@ -220,6 +267,17 @@ def main(argv=None):
     per_face = {r["mesh"]: r["meshseg_s"] / r["faces"] for r in rows}
     if "icosphere6" in per_face and "icosphere8" in per_face:
         print(f"\ntime per face, 1.31M vs 82k: {per_face['icosphere8'] / per_face['icosphere6']:.2f}x")
+        if args.rounds > 1:
+            growth = sorted(
+                (b["meshseg_s"] / b["faces"]) / (a["meshseg_s"] / a["faces"])
+                for a, b in zip(runs["icosphere6"], runs["icosphere8"])
+            )
+            print("the same in each round, ascending: " + ", ".join(f"{g:.2f}" for g in growth)
+                  + f" (median {float(np.median(growth)):.2f})")
+    if args.latency:
+        sizes = [1, 2, 4, 8, 16, 32, 64, 128, 256]
+        print("\nrandom-access latency by working set: "
+              + ", ".join(f"{mb} MB {latency_ns(mb):.0f} ns" for mb in sizes))
     return 0
 
 

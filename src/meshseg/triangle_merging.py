@@ -59,8 +59,9 @@ this answers about half of the rejections.
 The merge loop is bound by memory latency, not arithmetic: pairs come in
 angle order, i.e. from all over the mesh. So parent and parity share one
 word (``link = 2 * parent + parity``), a region's cone, size, hull slot and
-member-list tail share one 64-byte record, and the loop prefetches the
-links, records and member-list tails of the pairs `PREFETCH` steps ahead.
+member-list tail share one 64-byte record, and the loop prefetches, in
+four stages `PREFETCH` pairs apart, the links, the roots' records and the
+member-list tails of the pairs ahead.
 No array is reallocated inside the loop and the helpers it calls on every
 step take scalars where they call into libm: numba's reference counting of
 an array (an atomic increment and decrement) is otherwise paid per step,
@@ -811,16 +812,25 @@ def _lsc_kernel(
         want_rows = 0
         for p in range(p0, npairs):
             # Pairs come in angle order, i.e. from all over the mesh: start
-            # the memory loads of later pairs now (their links, then the
-            # records of the regions the links point to), so that they overlap.
-            q = p + 3 * prefetch
+            # the memory loads of later pairs now, one step of the chain a
+            # stage, so that each stage reads only what the stage before
+            # fetched: the faces' links, their parents' links, the records
+            # of their grandparents (the roots, for 97% of the faces a pair
+            # brings on the noisy benchmark spheres: path compression keeps
+            # the trees flat), then the roots' member-list tails, normals
+            # and hulls. The loads of many pairs then overlap.
+            q = p + 4 * prefetch
             if q < npairs:
                 _prefetch(link, pairs[q, 0])
                 _prefetch(link, pairs[q, 1])
+            q = p + 3 * prefetch
+            if q < npairs:
+                for e in range(2):
+                    _prefetch(link, link[pairs[q, e]] >> 1)
             q = p + 2 * prefetch
             if q < npairs:
                 for e in range(2):
-                    x = link[pairs[q, e]] >> 1
+                    x = link[link[pairs[q, e]] >> 1] >> 1
                     _prefetch(link, x)
                     _prefetch(rf, x)
             q = p + prefetch
