@@ -86,7 +86,8 @@ __all__ = ["merge_triangles"]
 # Regions of up to this many triangles are checked member by member; a
 # larger one gets a hull the first time a cone test cannot decide.
 MEMBERS_MAX = 8
-# How many pairs ahead the merge loop prefetches.
+# The spacing, in pairs, of the merge loop's four prefetch stages (the
+# first looks 4 * PREFETCH pairs ahead).
 PREFETCH = 8
 # Initial hull pool rows: at least this many, and `POOL_PER_FACE` a face
 # (it grows when full).
