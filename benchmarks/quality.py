@@ -216,8 +216,9 @@ def _point_triangle_sqdist(p, a, b, c, ab, ac):
     return dot(diff, diff)
 
 
-def transfer_index(v0, f0, v1, f1):
-    """Index of the original triangle each new face takes its label from.
+def transfer_index(v0, f0, n0, v1, f1, n1):
+    """Index of the original triangle each new face takes its label from
+    (`n0`, `n1`: the two meshes' face normals).
 
     The original triangle closest to the new face's centroid; original
     triangles within 1e-6 of the bounding-box diagonal of the closest one
@@ -225,20 +226,13 @@ def transfer_index(v0, f0, v1, f1):
     face's: where two bodies of a part touch, their coincident faces point
     opposite ways and a face takes the label of its own side.
     """
-    from meshseg.geometry import face_geometry
-
-    n0 = face_geometry(v0, f0)[0]
-    n1 = face_geometry(v1, f1)[0]
     tie = 1e-6 * float(np.linalg.norm(v0.max(axis=0) - v0.min(axis=0)))
     return closest_triangle(v1[f1].mean(axis=1), v0[f0], point_normals=n1, tri_normals=n0, tie=tie)
 
 
-def unfaithful_area(v0, f0, v1, f1, idx, feature_deg=20.0):
-    """Area fraction of new faces whose normal is over `feature_deg` from their original triangle's."""
-    from meshseg.geometry import face_geometry
-
-    n0 = face_geometry(v0, f0)[0]
-    n1, a1, _ = face_geometry(v1, f1)
+def unfaithful_area(n0, n1, a1, idx, feature_deg=20.0):
+    """Area fraction of new faces (normals `n1`, areas `a1`) whose normal is
+    over `feature_deg` from their original triangle's (``n0[idx]``)."""
     off = np.einsum("ij,ij->i", n1, n0[idx]) < np.cos(np.radians(feature_deg))
     return float(a1[off].sum() / a1.sum())
 
@@ -269,10 +263,15 @@ def faithful_remesh(v0, f0, target_pct):
     area) for every resolution remeshed.
     """
 
+    from meshseg.geometry import face_geometry
+
+    n0 = face_geometry(v0, f0)[0]
+
     def attempt(target):
         v, f = remesh(v0, f0, target)
-        idx = transfer_index(v0, f0, v, f)
-        return (v, f, idx), unfaithful_area(v0, f0, v, f, idx)
+        n1, a1, _ = face_geometry(v, f)
+        idx = transfer_index(v0, f0, n0, v, f, n1)
+        return (v, f, idx), unfaithful_area(n0, n1, a1, idx)
 
     target = target_pct
     mesh, bad = attempt(target)
