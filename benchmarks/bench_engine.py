@@ -31,6 +31,7 @@ Run: ``python benchmarks/bench_engine.py [--repeat 3] [--rounds 1] [--trim] [--l
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -169,17 +170,24 @@ def _peak_bytes(fn):
     return (peak - base) * 1024
 
 
-def latency_ns(megabytes, steps=2_000_000, seed=0):
-    """Nanoseconds per dependent load of a random cyclic walk over `megabytes`."""
+@functools.cache
+def _chase():
+    """The pointer chase of `latency_ns`, compiled once per process."""
     from numba import njit
 
-    @njit(cache=False)
+    @njit
     def chase(nxt, steps):
         x = 0
         for _ in range(steps):
             x = nxt[x]
         return x
 
+    return chase
+
+
+def latency_ns(megabytes, steps=2_000_000, seed=0):
+    """Nanoseconds per dependent load of a random cyclic walk over `megabytes`."""
+    chase = _chase()
     lines = max(2, int(megabytes * 2**20 // 64))
     order = np.random.default_rng(seed).permutation(lines)
     succ = np.empty(lines, dtype=np.int64)
