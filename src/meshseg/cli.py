@@ -23,7 +23,7 @@ NORMAL_FILTERS = ("bilateral", "guided")
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "html", "png")
 DEFAULT_FORMATS = ("seg", "ply", "json")
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}

@@ -18,6 +18,10 @@
 ``.npz``         the labels and every stage's labels as arrays (`write_npz`)
 ``.edges.obj``   the region boundary network as polylines (``l`` records)
 ``.edges.ply``   the same as PLY ``edge`` elements (`write_edges`)
+``.html``        the interactive viewer, one offline page
+                 (`meshseg.html_viewer.write_html`)
+``.png``         a picture: flat-shaded regions and boundary lines, rendered
+                 headlessly (`meshseg.render.write_png`)
 ===============  ===========================================================
 
 Every writer builds the file under a temporary name in the target
@@ -56,7 +60,7 @@ __all__ = [
 ]
 
 #: Suffixes `write_segmentation` understands (longest match wins).
-OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply")
+OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply", ".html", ".png")
 
 _GOLDEN = 0.6180339887498949  # 1/phi: consecutive ids get far-apart hues
 # (saturation, value) levels cycled with the id, so ids whose hues are close
@@ -164,7 +168,8 @@ def _suffix(path):
 # dispatch
 
 
-def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None):
+def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None,
+                       png_size=None, view=None):
     """Write a segmentation to `path`, in the format its suffix names.
 
     Parameters
@@ -178,10 +183,16 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     stage : str, optional
         Write the labels after this stage (a key of
         ``segmentation.stage_labels``) instead of the final labels; for
-        ``.seg``, ``.ply``, ``.obj`` and ``.glb`` only.
+        ``.seg``, ``.ply``, ``.obj``, ``.glb`` and ``.png`` only.
     mesh_stats : dict, optional
         Input statistics for the ``.json`` report
-        (`meshseg.stats.mesh_statistics`, plus anything else to record).
+        (`meshseg.stats.mesh_statistics`, plus anything else to record);
+        its ``"path"`` names the input in the ``.html`` page's header.
+    png_size : (int, int), optional
+        Width and height of a ``.png`` (default 1600 x 1200).
+    view : (3,) float, optional
+        Direction from the mesh to the eye for a ``.png`` (default
+        ``(1, 1, 1)``, isometric).
 
     Raises
     ------
@@ -215,11 +226,21 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
             raise ValueError(
                 f"`stage` must be one of {sorted(segmentation.stage_labels)}, got {stage!r}"
             )
-        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply"):
+        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply", ".html"):
             raise ValueError(f"`stage` is not supported for {suffix} files")
         labels = segmentation.stage_labels[stage]
         pairs = None
-    if suffix == ".seg":
+    if suffix == ".html":
+        from .html_viewer import title_of, write_html
+
+        title = title_of((mesh_stats or {}).get("path"))
+        write_html(path, vertices, faces, segmentation, title=title)
+    elif suffix == ".png":
+        from .render import write_png
+
+        write_png(path, vertices, faces, labels, size=png_size, view=view,
+                  topology=segmentation.topology, region_pairs=pairs)
+    elif suffix == ".seg":
         write_seg(path, labels)
     elif suffix == ".ply":
         write_ply(path, vertices, faces, labels, region_pairs=pairs)

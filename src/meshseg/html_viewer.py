@@ -9,17 +9,20 @@ from the network.
 The data are typed arrays, each deflated (zlib) and base64-encoded, that
 the page inflates with the browser's ``DecompressionStream``:
 
-- vertex positions (float32) and the triangles' vertex indices as
-  differences of consecutive indices (int32; small numbers compress well);
+- vertex positions (float32, uncompressed) and the triangles' vertex
+  indices as one byte stream (`encode_triangles`: about 0.6 bytes a
+  triangle after deflating, for a 1.31M-triangle sphere);
 - the labels of stage 1 and stage 3 (uint16 or uint32); stage 2 is not
   stored but replayed from its merge sequence (`RegionHierarchy`: the
   merged pairs and the dot of their normals), so that the page's
   region-angle slider gives ``seg.at_region_angle(a).stage_region_counts
   ["region_merging"]`` for any angle: the prefix of merges before the first
   ``dot < cos(radians(a))``, applied with a union-find;
-- per stage, the adjacent region pairs and the region colours of
-  `meshseg.export.region_colors` (the colours of ``STEM.ply`` and
-  ``STEM.stageN.ply``);
+- per stage, the adjacent region pairs, from which the page computes the
+  region colours with a port of `meshseg.export.region_colors` (the same
+  arithmetic in the same order: the colours of ``STEM.ply`` and
+  ``STEM.stageN.ply``, and stage 2 at any angle coloured as that
+  ``STEM.stage2.ply`` would be);
 - the boundary network of the final labels (`Segmentation.boundaries`):
   its chains as line segments, its segment-vertices and junctions.
 
@@ -41,6 +44,7 @@ import zlib
 from importlib import resources
 
 import numpy as np
+from numba import njit
 
 from .io import atomic_write
 
@@ -68,9 +72,9 @@ def _json_for_script(obj):
     )
 
 
-def _pack(arr, dtype):
+def _pack(arr, dtype, level):
     raw = np.ascontiguousarray(arr, dtype=dtype).tobytes()
-    return base64.b64encode(zlib.compress(raw, _COMPRESS_LEVEL)).decode("ascii")
+    return base64.b64encode(zlib.compress(raw, level)).decode("ascii")
 
 
 def _label_dtype(k):
@@ -80,6 +84,52 @@ def _label_dtype(k):
 def _finite(x):
     x = float(x)
     return x if np.isfinite(x) else None
+
+
+def encode_triangles(flat, n_vertices):
+    """The triangles' vertex indices as a byte stream the page decodes.
+
+    Vertices are renumbered in the order the corners ``flat`` (``(3m,)``,
+    the faces row by row) first use them. Each corner is then one unsigned
+    LEB128 number: 0 for a vertex not used before (it gets the next new
+    id), else ``next - id``, how far back its id lies. Nearby triangles use
+    nearby vertices, so most numbers take one byte and deflate well.
+
+    Returns
+    -------
+    order : (k,) int64
+        Old index of each new vertex id (the vertices the faces use).
+    newid : (n_vertices,) int64
+        New id of each old vertex, -1 where unused.
+    codes : (b,) uint8
+    """
+    flat = np.ascontiguousarray(flat, dtype=np.int64)
+    return _encode_triangles(flat, int(n_vertices))
+
+
+@njit(cache=True)
+def _encode_triangles(flat, n):
+    newid = np.full(n, -1, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    out = np.empty(flat.shape[0] * 10, dtype=np.uint8)
+    nxt = 0
+    o = 0
+    for i in range(flat.shape[0]):
+        v = flat[i]
+        if newid[v] < 0:
+            newid[v] = nxt
+            order[nxt] = v
+            nxt += 1
+            code = 0
+        else:
+            code = nxt - newid[v]
+        while code >= 128:
+            out[o] = (code & 127) | 128
+            o += 1
+            code >>= 7
+        out[o] = code
+        o += 1
+    return order[:nxt].copy(), newid, out[:o].copy()
 
 
 def html_document(vertices, faces, segmentation, *, title=None):
@@ -99,9 +149,8 @@ def html_document(vertices, faces, segmentation, *, title=None):
     -------
     str
     """
-    from ._validate import check_mesh
-    from .export import region_colors
-    from .labels import region_pairs as pairs_of
+    from ._validate import check_mesh, index_pairs
+    from .region_merging import _region_pairs
 
     seg = segmentation
     v, f = check_mesh(vertices, faces)
@@ -114,14 +163,16 @@ def html_document(vertices, faces, segmentation, *, title=None):
     blobs = {}
     meta_arrays = {}
 
-    def put(name, arr, dtype):
+    def put(name, arr, dtype, level=_COMPRESS_LEVEL):
         arr = np.asarray(arr)
-        blobs[name] = _pack(arr, dtype)
+        blobs[name] = _pack(arr, dtype, level)
         meta_arrays[name] = {"dtype": np.dtype(dtype).name, "length": int(arr.size)}
 
-    put("positions", v.astype(np.float32), "<f4")
-    flat = f.reshape(-1).astype(np.int64)
-    put("index_deltas", np.diff(flat, prepend=0), "<i4")
+    order, newid, codes = encode_triangles(f.reshape(-1), v.shape[0])
+    # positions in the order the triangles first use them, stored uncompressed
+    # (noisy float32 coordinates deflate by a few percent, at a cost)
+    put("positions", v[order].astype(np.float32), "<f4", level=0)
+    put("index_codes", codes, "u1")
 
     stages = []
     final = list(seg.stage_labels)[-1]
@@ -130,11 +181,10 @@ def html_document(vertices, faces, segmentation, *, title=None):
         entry = {"name": name, "regions": k, "seconds": _finite(seg.stage_seconds[name])}
         if name == final:
             pairs = np.asarray(net.region_pairs, dtype=np.int64).reshape(-1, 2)
-        else:
-            pairs = pairs_of(lab, face_pairs)
-        put(f"pairs_{name}", pairs, "<i4")
-        put(f"colors_{name}", region_colors(k, pairs)[:, :3], "u1")
+        elif name != "region_merging":  # stage 2's are stage 1's, merged in the page
+            pairs = _region_pairs(k, np.ascontiguousarray(lab, dtype=np.int64), index_pairs(face_pairs))
         if name != "region_merging":
+            put(f"pairs_{name}", pairs, "<i4")
             put(f"labels_{name}", lab, _label_dtype(k))
         stages.append(entry)
 
@@ -146,7 +196,7 @@ def html_document(vertices, faces, segmentation, *, title=None):
         put("merge_dots", np.asarray(h.merge_dots, dtype=np.float64), "<f8")
 
     off = np.asarray(net.chain_offsets, dtype=np.int64)
-    cv = np.asarray(net.chain_vertices, dtype=np.int64)
+    cv = newid[np.asarray(net.chain_vertices, dtype=np.int64)]
     if cv.size:
         # every consecutive pair of a chain is one line segment
         inner = np.ones(cv.size, dtype=bool)
@@ -157,7 +207,7 @@ def html_document(vertices, faces, segmentation, *, title=None):
         segs = np.zeros((0, 2), dtype=np.int64)
     put("boundary_segments", segs, "<i4")
     put("segment_vertices", np.unique(cv[np.asarray(net.is_segment_vertex, dtype=bool)]), "<i4")
-    put("junctions", np.asarray(net.junctions, dtype=np.int64), "<i4")
+    put("junctions", newid[np.asarray(net.junctions, dtype=np.int64)], "<i4")
 
     from . import __version__
 
@@ -166,7 +216,7 @@ def html_document(vertices, faces, segmentation, *, title=None):
         "title": "" if title is None else str(title),
         "version": __version__,
         "parameters": params,
-        "n_vertices": int(v.shape[0]),
+        "n_vertices": int(order.shape[0]),
         "n_faces": int(f.shape[0]),
         "stages": stages,
         "final_stage": final,

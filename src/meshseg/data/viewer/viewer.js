@@ -19,10 +19,15 @@
  *                                   (CSS pixels from the canvas' top left),
  *                                   or -1 (background); on "input", the
  *                                   triangle id
+ *   meshsegViewer.faceAt(x, y)      the triangle under that pixel, or -1
+ *   meshsegViewer.ray(x, y)         {origin, direction} of the ray through
+ *                                   the pixel's centre that regionAt casts
  *   meshsegViewer.project([x,y,z])  canvas pixel of a point of the mesh
  *   meshsegViewer.regionColors()    the shown stage's colours, [[r,g,b],...]
  *   meshsegViewer.setView(dir)      look at the mesh from direction dir
- *   meshsegViewer.render()          draw now (it draws on every change)
+ *   meshsegViewer.drawn()           a promise resolved once the page has
+ *                                   drawn its latest change (it draws
+ *                                   once per animation frame)
  */
 (function () {
   "use strict";
@@ -162,9 +167,16 @@
     const nv = meta.n_vertices;
     const P = A.positions;
     const idx = new Int32Array(3 * m);
-    { let s = 0; const d = A.index_deltas; for (let i = 0; i < d.length; i++) { s += d[i]; idx[i] = s; } }
-    for (let i = 0; i < idx.length; i++) {
-      if (idx[i] < 0 || idx[i] >= nv) throw new Error("vertex index out of range");
+    { // meshseg.html_viewer.encode_triangles: LEB128 numbers, 0 = next new vertex
+      const c = A.index_codes;
+      let o = 0, next = 0;
+      for (let i = 0; i < 3 * m; i++) {
+        let code = 0, shift = 0, b;
+        do { b = c[o++]; code += (b & 127) * 2 ** shift; shift += 7; } while (b & 128);
+        const id = code === 0 ? next++ : next - code;
+        if (!(id >= 0 && id < nv) || o > c.length) throw new Error("corrupt triangle data");
+        idx[i] = id;
+      }
     }
 
     // ------------------------------------------------ stage states
@@ -175,8 +187,8 @@
     const fixed = {}; // stage -> {labels, count, pairs, colors}
     for (const s of meta.stages) {
       if (s.name === "region_merging") continue;
-      fixed[s.name] = { labels: A["labels_" + s.name], count: s.regions, pairs: A["pairs_" + s.name],
-        colors: A["colors_" + s.name] };
+      const pairs = A["pairs_" + s.name];
+      fixed[s.name] = { labels: A["labels_" + s.name], count: s.regions, pairs, colors: regionColors(s.regions, pairs) };
     }
     const replayCache = new Map();
 
@@ -212,9 +224,7 @@
         pairList.push(a, b);
       }
       const pairs = Int32Array.from(pairList);
-      const state = { labels, count, pairs, colors: null, n };
-      if (angle === meta.region_angle && A.colors_region_merging) state.colors = A.colors_region_merging;
-      else state.colors = regionColors(count, pairs);
+      const state = { labels, count, pairs, colors: regionColors(count, pairs), n };
       if (replayCache.size > 8) replayCache.delete(replayCache.keys().next().value);
       replayCache.set(n, state);
       return state;
@@ -247,18 +257,6 @@
     const colorAttr = new T.BufferAttribute(col9, 3, true);
     geom.setAttribute("color", colorAttr);
     geom.computeBoundingSphere();
-    const pickGeom = new T.BufferGeometry();
-    pickGeom.setAttribute("position", geom.getAttribute("position"));
-    const pick9 = new Uint8Array(9 * m);
-    for (let f = 0; f < m; f++) {
-      const id = f + 1;
-      for (let c = 0; c < 3; c++) {
-        pick9[9 * f + 3 * c] = (id >> 16) & 255; pick9[9 * f + 3 * c + 1] = (id >> 8) & 255; pick9[9 * f + 3 * c + 2] = id & 255;
-      }
-    }
-    pickGeom.setAttribute("color", new T.BufferAttribute(pick9, 3, true));
-    pickGeom.boundingSphere = geom.boundingSphere;
-
     const scene = new T.Scene();
     scene.background = new T.Color(BACKGROUND);
     const material = new T.MeshLambertMaterial({
@@ -287,9 +285,6 @@
     const junctions = pointCloud(A.junctions, 0xd01010, 8);
     segPoints.visible = false;
     scene.add(segPoints, junctions);
-    const pickScene = new T.Scene();
-    pickScene.background = new T.Color(0x000000);
-    pickScene.add(new T.Mesh(pickGeom, new T.MeshBasicMaterial({ vertexColors: true, side: T.DoubleSide })));
 
     // ------------------------------------------------ page
     const header = el("header", document.body, null, "ms-header");
@@ -307,7 +302,7 @@
       el("td", row, s.seconds === null ? "-" : s.seconds.toFixed(3));
     }
     const main = el("div", document.body, null, "ms-main");
-    const renderer = new T.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    const renderer = new T.WebGLRenderer({ antialias: m <= 2000000, preserveDrawingBuffer: true });
     renderer.outputColorSpace = T.LinearSRGBColorSpace;
     renderer.toneMapping = T.NoToneMapping;
     renderer.setPixelRatio(window.devicePixelRatio || 1);
@@ -371,7 +366,22 @@
       camera.updateProjectionMatrix();
       render();
     }
-    function render() { renderer.render(scene, camera); }
+    let frame = 0;
+    let waiting = [];
+    function render() { // one draw per animation frame, however many changes
+      if (!frame) {
+        frame = requestAnimationFrame(() => {
+          frame = 0;
+          renderer.render(scene, camera);
+          const done = waiting;
+          waiting = [];
+          done.forEach((resolve) => resolve(true));
+        });
+      }
+    }
+    function drawn() { // a promise of the next draw
+      return new Promise((resolve) => { waiting.push(resolve); render(); });
+    }
     controls.addEventListener("change", render);
     window.addEventListener("resize", resize);
 
@@ -427,19 +437,41 @@
     stageSel.addEventListener("change", () => setStage(stageSel.value));
     slider.addEventListener("input", () => setRegionAngle(Number(slider.value)));
 
-    const pickTarget = new T.WebGLRenderTarget(1, 1);
-    const pixel = new Uint8Array(4);
+    // The triangle under a pixel: the nearest one the ray through the
+    // pixel's centre hits (Moller-Trumbore, both sides), on the CPU.
+    const ray = new T.Vector3();
+    function rayAt(x, y) { // from the eye through the centre of pixel (x, y)
+      const w = canvas.clientWidth, h = canvas.clientHeight;
+      const px = Math.floor(x) + 0.5, py = Math.floor(y) + 0.5;
+      ray.set(px / w * 2 - 1, 1 - py / h * 2, 0.5).unproject(camera).sub(camera.position).normalize();
+      return { origin: camera.position.toArray(), direction: ray.toArray() };
+    }
     function faceAt(x, y) {
       const w = canvas.clientWidth, h = canvas.clientHeight;
       if (!(x >= 0 && y >= 0 && x < w && y < h)) return -1;
-      camera.setViewOffset(w, h, Math.floor(x), Math.floor(y), 1, 1);
-      renderer.setRenderTarget(pickTarget);
-      renderer.render(pickScene, camera);
-      renderer.readRenderTargetPixels(pickTarget, 0, 0, 1, 1, pixel);
-      renderer.setRenderTarget(null);
-      camera.clearViewOffset();
-      const id = ((pixel[0] << 16) | (pixel[1] << 8) | pixel[2]) - 1;
-      return id >= 0 && id < m ? id : -1;
+      rayAt(x, y);
+      const ox = camera.position.x, oy = camera.position.y, oz = camera.position.z;
+      const dx = ray.x, dy = ray.y, dz = ray.z;
+      let best = -1, bestT = Infinity;
+      for (let f = 0; f < m; f++) {
+        const o = 9 * f;
+        const ax = pos9[o], ay = pos9[o + 1], az = pos9[o + 2];
+        const e1x = pos9[o + 3] - ax, e1y = pos9[o + 4] - ay, e1z = pos9[o + 5] - az;
+        const e2x = pos9[o + 6] - ax, e2y = pos9[o + 7] - ay, e2z = pos9[o + 8] - az;
+        const qx = dy * e2z - dz * e2y, qy = dz * e2x - dx * e2z, qz = dx * e2y - dy * e2x;
+        const det = e1x * qx + e1y * qy + e1z * qz;
+        if (det === 0) continue;
+        const inv = 1 / det;
+        const sx = ox - ax, sy = oy - ay, sz = oz - az;
+        const u = (sx * qx + sy * qy + sz * qz) * inv;
+        if (u < 0 || u > 1) continue;
+        const rx = sy * e1z - sz * e1y, ry = sz * e1x - sx * e1z, rz = sx * e1y - sy * e1x;
+        const v = (dx * rx + dy * ry + dz * rz) * inv;
+        if (v < 0 || u + v > 1) continue;
+        const t = (e2x * rx + e2y * ry + e2z * rz) * inv;
+        if (t > camera.near && t < bestT) { bestT = t; best = f; }
+      }
+      return best;
     }
     function regionAt(x, y) {
       const f = faceAt(x, y);
@@ -522,7 +554,9 @@
     window.meshsegViewer = {
       ready: true,
       stages: stageNames.slice(),
-      setStage, setRegionAngle, regionCount, regionAt, project, setView, render,
+      setStage, setRegionAngle, regionCount, regionAt, project, setView, render, drawn,
+      ray: rayAt,
+      faceAt,
       stage: () => stage,
       regionAngle: () => angle,
       regionColors: () => {
