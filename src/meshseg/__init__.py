@@ -16,6 +16,7 @@ from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_la
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
+from .html_viewer import show
 
 try:
     __version__ = version("meshseg")
@@ -33,6 +34,7 @@ __all__ = [
     "read_labels",
     "read_mesh",
     "segment",
+    "show",
     "weld_vertices",
     "write_labels",
 ]

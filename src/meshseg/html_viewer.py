@@ -48,7 +48,7 @@ from numba import njit
 
 from .io import atomic_write
 
-__all__ = ["html_document", "write_html", "iframe_html", "VIEWER_STAGES"]
+__all__ = ["html_document", "write_html", "iframe_html", "show", "VIEWER_STAGES"]
 
 #: Stage names the page's stage selector and ``setStage`` accept.
 VIEWER_STAGES = ("input", "triangle_merging", "region_merging", "boundary_trimming")
@@ -276,3 +276,24 @@ def iframe_html(document, *, height=600):
 def title_of(path):
     """The title the CLI gives a page: the input file's name."""
     return os.path.basename(os.fspath(path)) if path else None
+
+
+def show(segmentation, *, title=None, open_browser=True):
+    """Open the viewer of `segmentation` in the default web browser.
+
+    Writes the page to a new temporary file (kept, so that the browser can
+    read it) and opens it with `webbrowser`. Returns the file's path.
+    """
+    import tempfile
+    import webbrowser
+
+    from .pipeline import Segmentation
+
+    if not isinstance(segmentation, Segmentation):
+        raise TypeError(f"show() takes a meshseg.Segmentation, got {type(segmentation).__name__}")
+    fd, path = tempfile.mkstemp(prefix="meshseg-", suffix=".html")
+    os.close(fd)
+    segmentation.to_html(path, title=title)
+    if open_browser:
+        webbrowser.open("file://" + os.path.abspath(path))
+    return path

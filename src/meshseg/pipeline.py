@@ -135,6 +135,33 @@ class Segmentation:
         """Indices of the triangles of `region`, ascending."""
         return np.flatnonzero(self.labels == region)
 
+    def to_html(self, path, *, title=None) -> None:
+        """Write the interactive viewer page (`meshseg.html_viewer`) to `path`.
+
+        One file that opens offline in a browser: every stage, the
+        region-angle slider, boundary lines, junctions, region details.
+        """
+        from .html_viewer import write_html
+
+        write_html(path, self._context.vertices, self._context.faces, self, title=title)
+
+    def to_png(self, path, *, size=(1600, 1200), view="iso", stage=None) -> None:
+        """Write a picture (`meshseg.render`) of the final labels, or of `stage`'s.
+
+        `size` is ``(width, height)`` or ``"WxH"``; `view` a direction from
+        the mesh to the eye (a name of `meshseg.render.VIEWS` or 3 numbers).
+        """
+        from .export import write_segmentation
+
+        write_segmentation(path, self._context.vertices, self._context.faces, self,
+                           stage=stage, png_size=size, view=view)
+
+    def _repr_html_(self) -> str:
+        """The viewer embedded in a notebook (an iframe holding the whole page)."""
+        from .html_viewer import html_document, iframe_html
+
+        return iframe_html(html_document(self._context.vertices, self._context.faces, self))
+
     def at_region_angle(self, region_angle) -> "Segmentation":
         """The segmentation `segment` would give with another `region_angle`.
 
