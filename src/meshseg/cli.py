@@ -73,6 +73,25 @@ def _whole_number(minimum):
     return parse
 
 
+def _png_size(text):
+    from .render import parse_size
+
+    try:
+        return parse_size(text)
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _view(text):
+    from .render import parse_view
+
+    try:
+        parse_view(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def _formats(text):
     out = []
     for name in text.lower().replace(" ", "").split(","):
@@ -236,11 +255,22 @@ def _add_segment_args(p):
         "--format", dest="formats", action="append", type=_formats, metavar="LIST",
         help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
         "group per region), glb, npz (labels of every stage), edges (boundary "
-        "polylines: edges.obj and edges.ply), or all (default: seg,ply,json)",
+        "polylines: edges.obj and edges.ply), html (interactive viewer, one offline "
+        "page), png (picture), or all (default: seg,ply,json)",
     )
     g.add_argument(
         "--stages", action="store_true",
-        help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
+        help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...; "
+        "and STEM.stageN.png with --format png)",
+    )
+    g.add_argument(
+        "--png-size", type=_png_size, default=(1600, 1200), metavar="WxH",
+        help="size of the .png pictures in pixels (default: 1600x1200)",
+    )
+    g.add_argument(
+        "--view", type=_view, default="iso", metavar="VIEW",
+        help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
+        "left, right, top, bottom or X,Y,Z (default: iso, i.e. 1,1,1)",
     )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
@@ -442,7 +472,7 @@ def _cmd_segment(args):
         targets = _targets(outdir, stem, formats, stages)
         _check_targets(targets, [args.input], args.force)
         seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_all(targets, mesh, seg, stats, status)
+        written = _write_all(targets, mesh, seg, stats, status, png_size=args.png_size, view=args.view)
     finally:
         status.close()
     seconds = time.perf_counter() - t0
@@ -522,7 +552,7 @@ def _targets(outdir, stem, formats, stages):
     out = [(os.path.join(outdir, f"{stem}.{fmt}"), None) for fmt in formats]
     for name in stages:
         n = _STAGE_NUMBER[name]
-        for fmt in ("seg", "ply"):
+        for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
 
@@ -552,13 +582,14 @@ def _check_targets(targets, inputs, force):
         )
 
 
-def _write_all(targets, mesh, seg, stats, status):
+def _write_all(targets, mesh, seg, stats, status, png_size=None, view=None):
     from .export import write_segmentation
 
     written = []
     for path, stage in targets:
         status.set(f"writing {path}")
-        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats)
+        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats,
+                           png_size=png_size, view=view)
         written.append(path)
     return written
 

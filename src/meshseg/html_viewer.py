@@ -37,6 +37,7 @@ only. The page's scripting hook ``window.meshsegViewer`` is described in
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import json
 import os
@@ -56,8 +57,14 @@ VIEWER_STAGES = ("input", "triangle_merging", "region_merging", "boundary_trimmi
 _COMPRESS_LEVEL = 1  # zlib level: level 6 saves a few percent, in triple the time
 
 
+@functools.lru_cache(maxsize=None)
 def _asset(name):
-    return resources.files("meshseg").joinpath("data", "viewer", name).read_text(encoding="utf-8")
+    text = resources.files("meshseg").joinpath("data", "viewer", name).read_text(encoding="utf-8")
+    low = text.lower()
+    # inlined as is: nothing in it may end its element or start markup there
+    if "</script" in low or "<!--" in low or "<script" in low or "</style" in low:
+        raise RuntimeError(f"meshseg/data/viewer/{name} cannot be inlined in a page")
+    return text
 
 
 def _json_for_script(obj):

@@ -1,6 +1,6 @@
 /* meshseg viewer: shows a segmentation written by meshseg.html_viewer.
  *
- * The page carries its data in <script> elements: "meshseg-meta" (JSON) and
+ * The page carries its data in script elements: "meshseg-meta" (JSON) and
  * one "meshseg-NAME" element per typed array (zlib-deflated, base64). It
  * loads nothing from the network. Every text from the input is put on
  * screen with textContent, never parsed as markup.
