@@ -422,7 +422,7 @@ def write_edges(path, vertices, network):
         the only edge properties trimesh reads), chain by chain in the
         order of the OBJ groups. A closed chain ends at its first vertex.
     vertices : (n, 3) float
-    network : meshseg.boundary_trimming.BoundaryNetwork
+    network : meshseg.boundary_network.BoundaryNetwork
         For example ``segmentation.boundaries``.
 
     Raises

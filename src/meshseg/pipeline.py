@@ -114,12 +114,12 @@ class Segmentation:
     def boundaries(self):
         """The region boundary network of the final labels.
 
-        See `meshseg.boundary_trimming.BoundaryNetwork`: the chains of mesh
+        See `meshseg.boundary_network.BoundaryNetwork`: the chains of mesh
         vertices between each pair of adjacent regions, their
         segment-vertices, the junction vertices and the region adjacency
         graph with shared boundary lengths. Computed on first access.
         """
-        from .boundary_trimming import boundary_network
+        from .boundary_network import boundary_network
 
         ctx = self._context
         trim = self.parameters["trim_angle"]
