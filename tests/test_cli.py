@@ -280,6 +280,10 @@ def test_demo_segments_the_icosahedron_and_the_bundled_part(capsys, tmp_path):
     names = set(os.listdir(out_dir))
     for stem in ("icosahedron_x10", "featuretype"):
         assert {f"{stem}.seg", f"{stem}.ply", f"{stem}.json", f"{stem}.stage1.ply"} <= names
+        pictures = {f"{stem}.html", f"{stem}.png"} | {f"{stem}.stage{n}.png" for n in (1, 2, 3)}
+        assert pictures <= names
+        for name in pictures:
+            assert f"  {out_dir / name}\n" in out
     ico = trimesh.load(out_dir / "icosahedron_x10.ply", process=False)
     assert ico.faces.shape == (5120, 3)
     rep = json.loads((out_dir / "icosahedron_x10.json").read_text())

@@ -25,6 +25,7 @@ __all__ = ["main", "run", "build_parser"]
 
 FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "html", "png")
 DEFAULT_FORMATS = ("seg", "ply", "json")
+DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
 _STAGE_TITLE = {
@@ -684,7 +685,7 @@ def _cmd_demo(args):
             ("featuretype", "featuretype.STL (CAD, MIT)", cad.vertices, cad.faces, cad),
         ]
         targets = {
-            key: _targets(outdir, key, DEFAULT_FORMATS, stages) for key, *_ in models
+            key: _targets(outdir, key, DEMO_FORMATS, stages) for key, *_ in models
         }
         _check_targets([t for ts in targets.values() for t in ts], [], args.force)
         rows, written = [], []
@@ -715,6 +716,10 @@ def _cmd_demo(args):
         f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
         "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
     )
+    print("pictures and viewers (open the .html files in a browser, offline):")
+    for path in written:
+        if path.endswith((".html", ".png")):
+            print(f"  {path}")
     return 0
 
 
