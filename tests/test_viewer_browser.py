@@ -217,6 +217,31 @@ def test_mfcad_part_picking_angles_and_colours(browser, tmp_path, mfcad):
                 assert got == seg.at_region_angle(angle).stage_region_counts["region_merging"]
         pg.js("meshsegViewer.setRegionAngle(60)")
         _check_picking(pg, v, f, seg.hierarchy.labels_at(60.0), step=16)
+
+        # the controls: stage selector, slider, toggles, reset, hover and click
+        page = pg.page
+        page.select_option("select", "triangle_merging")
+        assert pg.js("meshsegViewer.regionCount()") == seg.stage_region_counts["triangle_merging"]
+        assert page.inner_text(".ms-count") == f"{seg.stage_region_counts['triangle_merging']} regions"
+        page.locator("input[type=range]").fill("90")
+        assert pg.js("[meshsegViewer.stage(), meshsegViewer.regionAngle(), meshsegViewer.regionCount()]") == [
+            "region_merging", 90, int(seg.hierarchy.labels_at(90.0).max()) + 1]
+        for box in page.locator("input[type=checkbox]").all():
+            box.click()
+            box.click()
+        page.click("text=reset view")
+        page.select_option("select", "boundary_trimming")
+        pg.js("meshsegViewer.drawn()")
+        box_ = page.locator("canvas").bounding_box()
+        c = pg.js("p => meshsegViewer.project(p)", v[f[int(np.argmax(seg.region_areas[seg.labels]))]].mean(axis=0).tolist())
+        region = pg.js(f"meshsegViewer.regionAt({c[0]}, {c[1]})")
+        assert region >= 0
+        page.mouse.move(box_["x"] + c[0], box_["y"] + c[1])
+        page.wait_for_function(f"document.querySelector('.ms-info').textContent.startsWith('region{region}')")
+        text = page.inner_text(".ms-info")
+        assert f"triangles\t{int(seg.region_face_counts[region])}" in text
+        page.mouse.click(box_["x"] + c[0], box_["y"] + c[1])
+        assert "(clicked)" in page.inner_text(".ms-info")
         assert pg.errors == [] and pg.requests == []
     finally:
         pg.close()

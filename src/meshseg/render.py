@@ -21,8 +21,8 @@ without a depth buffer), so meshseg rasterises itself, in numba:
 - **lines**: the mesh edges between triangles of different regions and the
   mesh border, drawn over the surface in dark grey where they are not
   hidden (their depth within 1.5 pixels of the surface's);
-- **file**: an 8-bit RGB PNG written with zlib at a fixed level, so the
-  same input gives the same bytes.
+- **file**: an 8-bit RGB PNG written with zlib at a fixed level (1), so
+  the same input gives the same bytes.
 """
 
 from __future__ import annotations
@@ -253,10 +253,8 @@ def render_labels(vertices, faces, labels, *, size=None, view=None, topology=Non
     normals, _, _ = face_geometry(v, f)
     shade = _AMBIENT + (1.0 - _AMBIENT) * np.abs(normals @ light)
     face_rgb = np.clip(np.rint(colors[lab] * shade[:, None]), 0, 255).astype(np.uint8)
-    image = np.empty((h, w, 3), dtype=np.uint8)
-    image[...] = BACKGROUND
-    hit = ids >= 0
-    image[hit] = face_rgb[ids[hit]]
+    # id -1 (no triangle) takes the last row: the background
+    image = np.concatenate([face_rgb, np.array([BACKGROUND], dtype=np.uint8)])[ids]
     if lines:
         segs = np.ascontiguousarray(boundary_edges(lab, topology), dtype=np.int64)
         width = max(1, int(round(min(w, h) / 600)))
@@ -265,7 +263,11 @@ def render_labels(vertices, faces, labels, *, size=None, view=None, topology=Non
 
 
 def encode_png(image):
-    """8-bit RGB PNG bytes of an ``(h, w, 3)`` uint8 image (zlib level 6)."""
+    """8-bit RGB PNG bytes of an ``(h, w, 3)`` uint8 image.
+
+    Rows unfiltered, zlib level 1: on shaded noisy surfaces level 6 makes
+    the file 17 % smaller in four times the time.
+    """
     img = np.ascontiguousarray(image, dtype=np.uint8)
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"image must be (h, w, 3) uint8, got shape {img.shape}")
@@ -281,7 +283,7 @@ def encode_png(image):
     return b"".join([
         b"\x89PNG\r\n\x1a\n",
         chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)),
-        chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)),
+        chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
         chunk(b"IEND", b""),
     ])
 
