@@ -354,3 +354,43 @@ def test_a_million_triangles_load(browser, tmp_path):
         assert pg.errors == [] and pg.requests == []
     finally:
         pg.close()
+
+
+@pytest.mark.parametrize("name, params", [
+    ("wallhole.obj", {}),  # degenerate faces
+    ("joined_tetrahedra.obj", {"region_angle": None}),  # non-manifold edges; no stage 2
+    ("soup.stl", {"trim_angle": None}),
+    ("nut.ply", {"lsc": False, "region_angle": 60.0}),
+])
+def test_awkward_meshes_load_with_their_counts(browser, tmp_path, name, params):
+    mesh = meshseg.read_mesh(DATA / name)
+    seg = meshseg.segment(mesh.vertices, mesh.faces, **params)
+    pg = Page(browser, _write(tmp_path, "m.html", mesh.vertices, mesh.faces, seg, title=name))
+    try:
+        assert pg.js("meshsegViewer.stages") == ["input", *seg.stage_labels]
+        for stage, count in seg.stage_region_counts.items():
+            assert pg.js(f"meshsegViewer.setStage('{stage}')") == count
+        if seg.hierarchy is not None:
+            for angle in (10.0, 60.0, 150.0):
+                assert pg.js(f"meshsegViewer.setRegionAngle({angle})") == int(seg.hierarchy.labels_at(angle).max()) + 1
+        else:
+            assert pg.page.locator("input[type=range]").is_disabled()
+        pg.js("meshsegViewer.drawn()")
+        assert pg.errors == [] and pg.requests == []
+    finally:
+        pg.close()
+
+
+def test_a_single_triangle(browser, tmp_path):
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [5.0, 5.0, 5.0]])  # one vertex unused
+    f = np.array([[0, 1, 2]])
+    seg = meshseg.segment(v, f)
+    pg = Page(browser, _write(tmp_path, "one.html", v, f, seg))
+    try:
+        assert pg.js("meshsegViewer.regionCount()") == 1
+        c = pg.js("meshsegViewer.project([0.25, 0.25, 0])")
+        assert pg.js(f"meshsegViewer.regionAt({c[0]}, {c[1]})") == 0
+        assert pg.js("meshsegViewer.regionAt(-5, 3)") == -1
+        assert pg.errors == [] and pg.requests == []
+    finally:
+        pg.close()

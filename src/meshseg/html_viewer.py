@@ -163,8 +163,6 @@ def html_document(vertices, faces, segmentation, *, title=None):
     v, f = check_mesh(vertices, faces)
     if f.shape[0] != seg.n_faces:
         raise ValueError(f"`faces` has {f.shape[0]} triangles but the segmentation {seg.n_faces}")
-    if f.shape[0] >= 2**24 - 1:
-        raise ValueError(f"the HTML viewer shows at most {2**24 - 2:,} triangles, got {f.shape[0]:,}")
     face_pairs = seg.topology.face_pairs
     net = seg.boundaries
     blobs = {}
