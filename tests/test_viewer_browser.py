@@ -188,7 +188,7 @@ def test_box_page_counts_picking_and_coverage(browser, tmp_path):
         from scipy.ndimage import binary_dilation, binary_erosion
 
         core = binary_erosion(inside, iterations=2)
-        outside = ~binary_dilation(inside, structure=np.ones((3, 3)), iterations=6)  # points: 8 px squares
+        outside = ~binary_dilation(inside, structure=np.ones((3, 3)), iterations=6)  # points: 5 px squares
         not_bg = np.abs(img - BACKGROUND).sum(axis=2) > 12
         assert core.sum() > 0.1 * h * w
         assert not_bg[core].all()

@@ -281,8 +281,8 @@
       g.setAttribute("position", new T.BufferAttribute(pp, 3));
       return new T.Points(g, new T.PointsMaterial({ color, size, sizeAttenuation: false }));
     }
-    const segPoints = pointCloud(A.segment_vertices, 0x1040c0, 5);
-    const junctions = pointCloud(A.junctions, 0xd01010, 8);
+    const segPoints = pointCloud(A.segment_vertices, 0x1040c0, 4);
+    const junctions = pointCloud(A.junctions, 0xd01010, 5);
     segPoints.visible = false;
     scene.add(segPoints, junctions);
 
@@ -389,6 +389,7 @@
     let stage = meta.final_stage;
     let angle = meta.region_angle === null ? 0 : meta.region_angle;
     let current = null;
+    let pinned = -1;
     function applyColors(colors, labels) {
       for (let f = 0; f < m; f++) {
         const o = labels ? 3 * labels[f] : 3 * f;
@@ -411,6 +412,8 @@
         current = fixed[stage];
         applyColors(current.colors, current.labels);
       }
+      pinned = -1; // the details of a region of another labelling are gone
+      showInfo(-1, false);
       stageSel.value = stage;
       slider.value = String(angle);
       angleOut.textContent = hasMerges ? angle.toFixed(1) + "\u00b0" : "-";
@@ -517,6 +520,11 @@
       }
       return { id: r, triangles: count, area, normal: n, max_deviation: n ? dev : null, neighbours: nb };
     }
+    function listed(ids) {
+      if (!ids.length) return "none";
+      const head = ids.slice(0, 40).join(", ");
+      return ids.length > 40 ? head + ", ... (" + ids.length + ")" : head + " (" + ids.length + ")";
+    }
     function showInfo(r, pinned) {
       info.textContent = "";
       if (r < 0) { info.textContent = "hover or click a region"; return; }
@@ -527,17 +535,21 @@
         ["area", d.area.toPrecision(6)],
         ["normal", d.normal ? d.normal.map((x) => x.toFixed(4)).join(", ") : "none"],
         ["largest deviation", d.max_deviation === null ? "-" : d.max_deviation.toFixed(2) + "\u00b0"],
-        ["neighbours", stage === "input" ? "-" : (d.neighbours.length ? d.neighbours.join(", ") : "none")],
+        ["neighbours", stage === "input" ? "-" : listed(d.neighbours)],
       ];
       const t = el("table", info);
       for (const [k, v] of rows) { const row = el("tr", t); el("th", row, k); el("td", row, v); }
     }
-    let pinned = -1, hoverPending = null;
+    let hoverPending = null;
     canvas.addEventListener("pointermove", (ev) => {
       if (pinned >= 0 || ev.buttons) return;
       if (hoverPending) return;
       hoverPending = [ev.offsetX, ev.offsetY];
-      requestAnimationFrame(() => { const [x, y] = hoverPending; hoverPending = null; showInfo(regionAt(x, y), false); });
+      requestAnimationFrame(() => {
+        const [x, y] = hoverPending;
+        hoverPending = null;
+        if (pinned < 0) showInfo(regionAt(x, y), false);
+      });
     });
     let downAt = null;
     canvas.addEventListener("pointerdown", (ev) => { downAt = [ev.offsetX, ev.offsetY]; });
