@@ -138,6 +138,8 @@ def test_mismatched_faces_are_refused(tmp_path):
     seg = meshseg.segment(box.vertices, box.faces)
     with pytest.raises(ValueError, match="triangles"):
         html_viewer.write_html(tmp_path / "x.html", box.vertices, box.faces[:5], seg)
+    with pytest.raises(ValueError, match="triangles the segmentation"):
+        html_viewer.write_html(tmp_path / "x.html", box.vertices, box.faces[::-1], seg)
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(ValueError, match="not supported"):
         meshseg.export.write_segmentation(tmp_path / "x.html", box.vertices, box.faces, seg, stage="region_merging")

@@ -163,6 +163,8 @@ def html_document(vertices, faces, segmentation, *, title=None):
     v, f = check_mesh(vertices, faces)
     if f.shape[0] != seg.n_faces:
         raise ValueError(f"`faces` has {f.shape[0]} triangles but the segmentation {seg.n_faces}")
+    if not np.array_equal(f, seg._context.faces):
+        raise ValueError("`faces` are not the triangles the segmentation was made of")
     face_pairs = seg.topology.face_pairs
     net = seg.boundaries
     blobs = {}
