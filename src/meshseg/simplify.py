@@ -1,0 +1,297 @@
+"""Planar simplification: a light mesh made of a segmentation's regions.
+
+`simplify` replaces every *planar* region by a triangulation of its boundary
+loops (holes included) through a few kept boundary vertices, and keeps the
+triangles of every other region. docs/ALGORITHM.md ("Planar
+simplification") states the rules; in short:
+
+1. **Tolerance.** ``tolerance`` (a distance) defaults to
+   ``max(TOLERANCE_NOISE * noise, TOLERANCE_FLOOR * diagonal)``, ``noise``
+   being `mesh_noise`: a robust estimate of the vertex noise's standard
+   deviation from the distance of every region-interior vertex to the
+   least-squares plane of its neighbours.
+2. **Planar regions.** A region is planar when its area-weighted normal
+   sum is at least half its area (not folded) and every vertex of it lies
+   within ``tolerance`` of its least-squares plane (area-weighted fit of
+   its triangles' corners).
+3. **Vertex moves.** A boundary vertex all of whose regions are planar
+   moves to the least-squares point of its regions' planes nearest to it
+   (minimum-norm solution, directions in which the planes do not constrain
+   it stay), and at most ``tolerance`` (a longer move is shortened).
+   Junctions joined by a chain whose two ends' planes meet in one point
+   within ``tolerance`` of both become one vertex.
+4. **Kept vertices.** Each chain of the boundary network is simplified once
+   and shared by both its regions: a chain between two planar regions (or a
+   planar region and the mesh border) keeps its ends and the vertices the
+   Douglas-Peucker rule needs to stay within ``tolerance`` of the chain (on
+   the moved positions); a chain beside a non-planar region keeps all its
+   vertices (the curved region keeps its triangles, so no T-junction).
+5. **Triangulation** of each planar region's loops in its plane
+   (`meshseg.polygon_triangulation`, mapbox-earcut). A region whose loops
+   are refused, whose triangles do not all face along its normal, or whose
+   triangles would make an edge non-manifold or open keeps its original
+   triangles (counted in ``untriangulable``); its chains then keep all
+   their vertices, and the neighbours are triangulated again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from meshseg._validate import check_labels, check_mesh
+
+__all__ = ["Simplification", "simplify", "mesh_noise", "TOLERANCE_NOISE", "TOLERANCE_FLOOR"]
+
+TOLERANCE_NOISE = 15.0
+"""Default tolerance in units of the measured vertex noise (`mesh_noise`)."""
+TOLERANCE_FLOOR = 1e-7
+"""Smallest default tolerance, as a fraction of the bounding-box diagonal."""
+MIN_EIGEN = 0.0076
+"""Plane-normal matrix eigenvalues below this (planes within ~5 degrees) leave the vertex free."""
+
+
+@dataclass(frozen=True, eq=False)
+class Simplification:
+    """The result of `simplify`.
+
+    Attributes
+    ----------
+    vertices : (n', 3) float64
+    faces : (m', 3) int64
+        Counter-clockwise as the input's.
+    labels : (m',) int64
+        The region of every output triangle (the segmentation's ids).
+    n_regions : int
+    planar : (k,) bool
+        Regions found planar (rule 2).
+    untriangulable : (u,) int64
+        Planar regions that kept their original triangles (rule 5).
+    tolerance : float
+    noise : float
+        `mesh_noise` of the input.
+    max_vertex_move : float
+        Largest distance a kept vertex moved.
+    max_plane_distance : float
+        Largest distance of an input vertex of a triangulated region to the
+        region's plane.
+    input_faces : int
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    labels: np.ndarray
+    n_regions: int
+    planar: np.ndarray
+    untriangulable: np.ndarray
+    tolerance: float
+    noise: float
+    max_vertex_move: float
+    max_plane_distance: float
+    input_faces: int
+
+    @property
+    def n_untriangulable(self) -> int:
+        return int(self.untriangulable.shape[0])
+
+    @property
+    def max_distance(self) -> float:
+        """``max(max_vertex_move, max_plane_distance)``: the summary's distance."""
+        return max(self.max_vertex_move, self.max_plane_distance)
+
+    def __repr__(self) -> str:
+        return (f"Simplification(faces {self.input_faces} -> {self.faces.shape[0]}, "
+                f"vertices {self.vertices.shape[0]}, regions {self.n_regions}, "
+                f"untriangulable {self.n_untriangulable}, max_distance {self.max_distance:.3g})")
+
+
+def simplify(vertices, faces, labels=None, *, tolerance=None, topology=None, **segment_arguments):
+    """Planar simplification of a segmented mesh.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    labels : (m,) int or meshseg.Segmentation, optional
+        Region of every triangle; None segments with `segment_arguments`
+        first (`meshseg.segment`).
+    tolerance : float, optional
+        Distance bound of rules 2-4 (see the module docstring); default from
+        the mesh's measured noise.
+    topology : meshseg.adjacency.Topology, optional
+        Precomputed `build_topology(faces, n)`.
+    **segment_arguments
+        Passed to `meshseg.segment` when `labels` is None.
+
+    Returns
+    -------
+    Simplification
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box().subdivide().subdivide()
+    >>> s = simplify(box.vertices, box.faces)
+    >>> s.faces.shape, s.vertices.shape
+    ((12, 3), (8, 3))
+    """
+    from meshseg.adjacency import build_topology
+    from meshseg.pipeline import Segmentation, segment
+
+    v, f = check_mesh(vertices, faces)
+    if labels is None:
+        labels = segment(v, f, **segment_arguments)
+    elif segment_arguments:
+        raise TypeError(f"segment arguments {sorted(segment_arguments)} need labels=None")
+    if isinstance(labels, Segmentation):
+        if labels.n_faces != f.shape[0]:
+            raise ValueError(f"the segmentation has {labels.n_faces} faces, the mesh {f.shape[0]}")
+        topology = labels.topology if topology is None else topology
+        labels = labels.labels
+    lab = check_labels(labels, f.shape[0])
+    if topology is None:
+        topology = build_topology(f, v.shape[0])
+    elif topology.n_faces != f.shape[0] or topology.n_vertices != v.shape[0]:
+        raise ValueError("`topology` does not belong to this mesh")
+    noise = mesh_noise(v, f, lab, topology=topology)
+    if tolerance is None:
+        lo, hi = (v.min(0), v.max(0)) if v.shape[0] else (np.zeros(3), np.zeros(3))
+        diag = float(np.linalg.norm(hi - lo))
+        tol = max(TOLERANCE_NOISE * noise, TOLERANCE_FLOOR * diag)
+    else:
+        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.floating, np.integer)):
+            raise TypeError(f"`tolerance` must be a number, got {type(tolerance).__name__}")
+        tol = float(tolerance)
+        if not np.isfinite(tol) or tol < 0:
+            raise ValueError(f"`tolerance` must be a finite distance >= 0, got {tolerance}")
+    from meshseg.planar_regions import simplify_regions
+
+    return simplify_regions(v, f, lab, topology, tol, noise)
+
+
+def mesh_noise(vertices, faces, labels, *, topology=None):
+    """Robust estimate of the standard deviation of the vertex noise.
+
+    For every vertex off the region boundaries and the mesh border with at
+    least 3 neighbours, the distance ``r`` of the vertex to the
+    least-squares plane of its neighbours; the estimate is
+    ``1.4826 * median(|r|) * sqrt(k / (k + 1))`` (``k``: the median
+    neighbour count; the plane through ``k`` noisy points is itself off by
+    ``sigma / sqrt(k)``). 0 with fewer than 10 such vertices (a coarse
+    tessellation has no interior vertices to measure).
+    """
+    from meshseg.adjacency import build_topology
+
+    v, f = check_mesh(vertices, faces)
+    lab = check_labels(labels, f.shape[0])
+    topo = build_topology(f, v.shape[0]) if topology is None else topology
+    n = v.shape[0]
+    e = topo.edges.astype(np.int64)
+    if e.shape[0] == 0:
+        return 0.0
+    # boundary vertices: on a border edge or an edge between regions
+    cnt = np.diff(topo.edge_face_offsets)
+    first = topo.edge_faces[topo.edge_face_offsets[:-1][cnt > 0]]
+    bad = np.zeros(n, dtype=bool)
+    lab_min = np.full(e.shape[0], -1)
+    lab_max = np.full(e.shape[0], -1)
+    if first.size:
+        ef = topo.edge_faces.astype(np.int64)
+        eid = np.repeat(np.arange(e.shape[0]), cnt)
+        lf = lab[ef]
+        lab_min = np.full(e.shape[0], np.iinfo(np.int64).max)
+        lab_max = np.full(e.shape[0], -1)
+        np.minimum.at(lab_min, eid, lf)
+        np.maximum.at(lab_max, eid, lf)
+    split = (cnt != 2) | (lab_min != lab_max)
+    bad[e[split].ravel()] = True
+    a = np.concatenate([e[:, 0], e[:, 1]])
+    b = np.concatenate([e[:, 1], e[:, 0]])
+    k = np.bincount(a, minlength=n).astype(np.float64)
+    ok = (~bad) & (k >= 3)
+    if np.count_nonzero(ok) < 10:
+        return 0.0
+    pb = v[b]
+    s1 = np.stack([np.bincount(a, weights=pb[:, i], minlength=n) for i in range(3)], axis=1)
+    s2 = np.empty((n, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            s2[:, i, j] = s2[:, j, i] = np.bincount(a, weights=pb[:, i] * pb[:, j], minlength=n)
+    kk = k[ok]
+    mean = s1[ok] / kk[:, None]
+    cov = s2[ok] / kk[:, None, None] - mean[:, :, None] * mean[:, None, :]
+    _, vec = np.linalg.eigh(cov)
+    normal = vec[:, :, 0]
+    r = np.abs(np.einsum("ij,ij->i", normal, v[ok] - mean))
+    km = float(np.median(kk))
+    return float(1.4826 * np.median(r) * np.sqrt(km / (km + 1.0)))
+
+
+@njit(cache=True)
+def douglas_peucker(points, off, verts, tol, keep):
+    """Douglas-Peucker on every sequence of a CSR, in place on `keep`.
+
+    Sequence ``c`` is ``verts[off[c]:off[c + 1]]`` (vertex ids into
+    `points`); its ends are kept. An interior position is kept when it is
+    the farthest from the segment between the kept positions around it and
+    more than `tol` away (recursively). Positions where `keep` is already
+    True stay kept and split the sequence.
+    """
+    stack = np.empty((verts.shape[0] + 2, 2), dtype=np.int64)
+    for c in range(off.shape[0] - 1):
+        s = off[c]
+        e = off[c + 1] - 1
+        if e <= s:
+            continue
+        keep[s] = True
+        keep[e] = True
+        top = 0
+        # split at the positions already kept
+        last = s
+        for p in range(s + 1, e + 1):
+            if keep[p]:
+                stack[top, 0] = last
+                stack[top, 1] = p
+                top += 1
+                last = p
+        while top > 0:
+            top -= 1
+            i = stack[top, 0]
+            j = stack[top, 1]
+            if j - i < 2:
+                continue
+            a0 = points[verts[i], 0]
+            a1 = points[verts[i], 1]
+            a2 = points[verts[i], 2]
+            d0 = points[verts[j], 0] - a0
+            d1 = points[verts[j], 1] - a1
+            d2 = points[verts[j], 2] - a2
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            best = -1.0
+            bp = -1
+            for p in range(i + 1, j):
+                x0 = points[verts[p], 0] - a0
+                x1 = points[verts[p], 1] - a1
+                x2 = points[verts[p], 2] - a2
+                t = 0.0
+                if dd > 0.0:
+                    t = (x0 * d0 + x1 * d1 + x2 * d2) / dd
+                    t = min(1.0, max(0.0, t))
+                y0 = x0 - t * d0
+                y1 = x1 - t * d1
+                y2 = x2 - t * d2
+                dist = y0 * y0 + y1 * y1 + y2 * y2
+                if dist > best:
+                    best = dist
+                    bp = p
+            if best > tol * tol:
+                keep[bp] = True
+                stack[top, 0] = i
+                stack[top, 1] = bp
+                top += 1
+                stack[top, 0] = bp
+                stack[top, 1] = j
+                top += 1
+    return keep
