@@ -423,3 +423,39 @@ def test_douglas_peucker_kernel_equals_the_recursive_rule(seed, nseq, tol):
             continue
         ref = _dp_reference(pts, verts[s:e], tol, np.flatnonzero(forced[s:e]).tolist())
         assert set(np.flatnonzero(got[s:e]).tolist()) == ref
+
+
+# ---------------------------------------------------------------------------
+# The plane-fit kernels against plain numpy
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_region_moment_kernels_equal_numpy(seed, k):
+    from meshseg.geometry import face_geometry
+    from meshseg.planar_regions import _region_max_distance, _region_moments
+
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(30, 3))
+    f = rng.integers(0, 30, (40, 3)).astype(np.int64)
+    lab = rng.integers(0, k, 40).astype(np.int64)
+    normals, areas, _ = face_geometry(v, f)
+    origin = v.mean(0)
+    area, s1, s2, ns = _region_moments(v, f, lab, areas, normals, origin, k)
+    for r in range(k):
+        sel = lab == r
+        x = v[f[sel]] - origin  # (t, 3, 3)
+        w = np.repeat(areas[sel] / 3, 3)
+        pts = x.reshape(-1, 3)
+        np.testing.assert_allclose(area[r], areas[sel].sum(), atol=1e-12)
+        np.testing.assert_allclose(s1[r], (w[:, None] * pts).sum(0), atol=1e-12)
+        np.testing.assert_allclose(s2[r], (w[:, None, None] * pts[:, :, None] * pts[:, None, :]).sum(0),
+                                   atol=1e-12)
+        np.testing.assert_allclose(ns[r], (areas[sel, None] * normals[sel]).sum(0), atol=1e-12)
+    n = rng.normal(size=(k, 3))
+    d = rng.normal(size=k)
+    got = _region_max_distance(v, f, lab, n, d, k)
+    for r in range(k):
+        sel = f[lab == r].ravel()
+        ref = np.abs(v[sel] @ n[r] - d[r]).max() if sel.size else 0.0
+        assert got[r] == pytest.approx(ref, abs=1e-12)

@@ -16,6 +16,7 @@ from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_la
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
+from .simplify import Simplification, simplify
 
 try:
     __version__ = version("meshseg")
@@ -28,11 +29,13 @@ __all__ = [
     "RegionHierarchy",
     "STAGES",
     "Segmentation",
+    "Simplification",
     "__version__",
     "filter_normals",
     "read_labels",
     "read_mesh",
     "segment",
+    "simplify",
     "weld_vertices",
     "write_labels",
 ]

@@ -4,11 +4,12 @@ region loops and their triangulation (rules 2-5 of `meshseg.simplify`)."""
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from meshseg.boundary_network import boundary_network
 from meshseg.geometry import face_geometry
 from meshseg.polygon_triangulation import triangulate_polygon
-from meshseg.simplify import MIN_EIGEN, Simplification, douglas_peucker
+from meshseg.simplify import MIN_EIGEN, Simplification, default_tolerance, douglas_peucker, noise_of
 
 __all__ = ["simplify_regions", "fit_planes"]
 
@@ -16,6 +17,7 @@ __all__ = ["simplify_regions", "fit_planes"]
 def fit_planes(v, f, lab, k, areas, normals):
     """Area-weighted least-squares plane of every region.
 
+    The fit weights each triangle's corners by a third of its area.
     Returns ``(normal (k, 3), offset (k,), area (k,), normal_sum (k,),
     max_distance (k,))``: the unit normal (oriented along the area-weighted
     normal sum), ``normal . x = offset`` on the plane, the region's area,
@@ -23,36 +25,73 @@ def fit_planes(v, f, lab, k, areas, normals):
     its vertices to the plane.
     """
     origin = v.mean(axis=0) if v.shape[0] else np.zeros(3)
-    x = v - origin
-    w = np.repeat(areas / 3.0, 3)
-    cl = np.repeat(lab, 3)
-    pts = x[f.ravel()]
-    area = np.bincount(lab, weights=areas, minlength=k)
-    s1 = np.stack([np.bincount(cl, weights=w * pts[:, i], minlength=k) for i in range(3)], axis=1)
-    s2 = np.empty((k, 3, 3))
-    for i in range(3):
-        for j in range(i, 3):
-            s2[:, i, j] = s2[:, j, i] = np.bincount(cl, weights=w * pts[:, i] * pts[:, j], minlength=k)
+    area, s1, s2, ns = _region_moments(v, f, lab, areas, normals, origin, k)
     safe = np.where(area > 0, area, 1.0)
     c = s1 / safe[:, None]
     cov = s2 / safe[:, None, None] - c[:, :, None] * c[:, None, :]
     _, vec = np.linalg.eigh(cov)
     n = vec[:, :, 0].copy()
-    ns = np.stack([np.bincount(lab, weights=areas * normals[:, i], minlength=k) for i in range(3)], axis=1)
     flip = np.einsum("ij,ij->i", n, ns) < 0
     n[flip] *= -1
     d = np.einsum("ij,ij->i", n, c + origin)
-    dist = np.abs(np.einsum("ij,ij->i", n[cl], v[f.ravel()]) - d[cl]).reshape(-1, 3).max(axis=1)
-    maxd = np.zeros(k)
-    np.maximum.at(maxd, lab, dist)
+    maxd = _region_max_distance(v, f, lab, n, d, k)
     return n, d, area, np.linalg.norm(ns, axis=1), maxd
+
+
+@njit(cache=True)
+def _region_moments(v, f, lab, areas, normals, origin, k):
+    """Per region: area, area-weighted corner sums (first and second moments
+    about `origin`, corners weighted by a third of the area) and the
+    area-weighted normal sum."""
+    area = np.zeros(k)
+    s1 = np.zeros((k, 3))
+    s2 = np.zeros((k, 3, 3))
+    ns = np.zeros((k, 3))
+    for t in range(f.shape[0]):
+        r = lab[t]
+        a = areas[t]
+        w = a / 3.0
+        area[r] += a
+        for i in range(3):
+            ns[r, i] += a * normals[t, i]
+        for c in range(3):
+            x0 = v[f[t, c], 0] - origin[0]
+            x1 = v[f[t, c], 1] - origin[1]
+            x2 = v[f[t, c], 2] - origin[2]
+            s1[r, 0] += w * x0
+            s1[r, 1] += w * x1
+            s1[r, 2] += w * x2
+            s2[r, 0, 0] += w * x0 * x0
+            s2[r, 0, 1] += w * x0 * x1
+            s2[r, 0, 2] += w * x0 * x2
+            s2[r, 1, 1] += w * x1 * x1
+            s2[r, 1, 2] += w * x1 * x2
+            s2[r, 2, 2] += w * x2 * x2
+    for r in range(k):
+        s2[r, 1, 0] = s2[r, 0, 1]
+        s2[r, 2, 0] = s2[r, 0, 2]
+        s2[r, 2, 1] = s2[r, 1, 2]
+    return area, s1, s2, ns
+
+
+@njit(cache=True)
+def _region_max_distance(v, f, lab, n, d, k):
+    """Largest distance of a region's vertices to its plane ``n . x = d``."""
+    out = np.zeros(k)
+    for t in range(f.shape[0]):
+        r = lab[t]
+        for c in range(3):
+            x = f[t, c]
+            dist = abs(n[r, 0] * v[x, 0] + n[r, 1] * v[x, 1] + n[r, 2] * v[x, 2] - d[r])
+            if dist > out[r]:
+                out[r] = dist
+    return out
 
 
 def _region_loops(f, lab, topo, k, n):
     """Boundary loops of every region as vertex cycles, and a (k,) flag of
     regions whose faces do not form an oriented manifold with simple
     boundary loops (a duplicate half-edge, a pinch vertex, a collapsed side)."""
-    m = f.shape[0]
     bad = np.zeros(k, dtype=bool)
     fe = topo.face_edges.astype(np.int64).ravel()
     u = f.ravel()
@@ -60,9 +99,22 @@ def _region_loops(f, lab, topo, k, n):
     hl = np.repeat(lab, 3)
     collapsed = fe < 0
     bad[hl[collapsed]] = True
-    ok = ~collapsed
-    u, vv, hl, fe = u[ok], vv[ok], hl[ok], fe[ok]
     ne = max(int(topo.edges.shape[0]), 1)
+    # Edges with two faces of one region are inside it when the faces
+    # traverse them in opposite directions (exactly one goes low -> high).
+    off = topo.edge_face_offsets.astype(np.int64)
+    cnt = np.diff(off)
+    two = np.flatnonzero(cnt == 2)
+    same = np.zeros(ne, dtype=bool)
+    if two.size:
+        la = lab[topo.edge_faces[off[two]]]
+        same[two] = la == lab[topo.edge_faces[off[two] + 1]]
+        up = np.bincount(fe[~collapsed], weights=(u > vv)[~collapsed], minlength=ne)
+        wrong = same[two] & (up[two] != 1)
+        bad[la[wrong]] = True
+    ok = ~collapsed
+    ok[ok] = ~same[fe[ok]]
+    u, vv, hl, fe = u[ok], vv[ok], hl[ok], fe[ok]
     key = (hl * ne + fe) * 2 + (u > vv)
     order = np.argsort(key, kind="stable")
     sk = key[order]
@@ -72,7 +124,6 @@ def _region_loops(f, lab, topo, k, n):
     twin = key ^ 1
     pos = np.searchsorted(sk, twin)
     pos = np.minimum(pos, max(sk.size - 1, 0))
-    interior = sk.size > 0
     interior = (sk[pos] == twin) if sk.size else np.zeros(0, bool)
     b = np.flatnonzero(~interior)
     bu, bv, bl = u[b], vv[b], hl[b]
@@ -106,7 +157,6 @@ def _region_loops(f, lab, topo, k, n):
             bad[bl[i0]] = True
             continue
         loops[int(bl[i0])].append(np.asarray(cyc, dtype=np.int64))
-    del m
     return loops, bad
 
 
@@ -129,16 +179,19 @@ def _lsq_points(base, ids, regions, normals, offsets, n_points):
     return delta, lam[:, 0] >= MIN_EIGEN
 
 
-def simplify_regions(v, f, lab, topo, tol, noise):
-    """`meshseg.simplify` on validated input (labels of every face, any ids)."""
+def simplify_regions(v, f, lab, topo, tolerance):
+    """`meshseg.simplify` on validated input (labels of every face, any ids;
+    `tolerance` None for the default)."""
     n = v.shape[0]
     m = f.shape[0]
     k = int(lab.max()) + 1 if m else 0
     normals, areas, _ = face_geometry(v, f)
+    net = boundary_network(v, f, lab, topology=topo)
+    noise = noise_of(v, f, topo, net.chain_vertices, normals, areas)
+    tol = default_tolerance(v, noise) if tolerance is None else tolerance
     pn, pd, parea, nsum, maxd = fit_planes(v, f, lab, k, areas, normals)
     present = np.bincount(lab, minlength=k) > 0
     planar = present & (parea > 0) & (nsum >= 0.5 * parea) & (maxd <= tol)
-    net = boundary_network(v, f, lab, topology=topo)
     loops, bad = _region_loops(f, lab, topo, k, n)
     coff, cverts, cpair = net.chain_offsets, net.chain_vertices, net.chain_regions
     nc = cpair.shape[0]

@@ -155,78 +155,73 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, topology=None, **s
         topology = build_topology(f, v.shape[0])
     elif topology.n_faces != f.shape[0] or topology.n_vertices != v.shape[0]:
         raise ValueError("`topology` does not belong to this mesh")
-    noise = mesh_noise(v, f, lab, topology=topology)
-    if tolerance is None:
-        lo, hi = (v.min(0), v.max(0)) if v.shape[0] else (np.zeros(3), np.zeros(3))
-        diag = float(np.linalg.norm(hi - lo))
-        tol = max(TOLERANCE_NOISE * noise, TOLERANCE_FLOOR * diag)
-    else:
+    if tolerance is not None:
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.floating, np.integer)):
             raise TypeError(f"`tolerance` must be a number, got {type(tolerance).__name__}")
-        tol = float(tolerance)
-        if not np.isfinite(tol) or tol < 0:
+        tolerance = float(tolerance)
+        if not np.isfinite(tolerance) or tolerance < 0:
             raise ValueError(f"`tolerance` must be a finite distance >= 0, got {tolerance}")
     from meshseg.planar_regions import simplify_regions
 
-    return simplify_regions(v, f, lab, topology, tol, noise)
+    return simplify_regions(v, f, lab, topology, tolerance)
 
 
 def mesh_noise(vertices, faces, labels, *, topology=None):
     """Robust estimate of the standard deviation of the vertex noise.
 
     For every vertex off the region boundaries and the mesh border with at
-    least 3 neighbours, the distance ``r`` of the vertex to the
-    least-squares plane of its neighbours; the estimate is
-    ``1.4826 * median(|r|) * sqrt(k / (k + 1))`` (``k``: the median
-    neighbour count; the plane through ``k`` noisy points is itself off by
+    least 3 neighbours, the offset ``r`` of the vertex from the mean of its
+    neighbours along its normal (area-weighted face normals); the estimate
+    is ``1.4826 * median(|r|) * sqrt(k / (k + 1))`` (``k``: the median
+    neighbour count; the mean of ``k`` noisy neighbours is itself off by
     ``sigma / sqrt(k)``). 0 with fewer than 10 such vertices (a coarse
     tessellation has no interior vertices to measure).
     """
     from meshseg.adjacency import build_topology
+    from meshseg.boundary_network import boundary_network
+    from meshseg.geometry import face_geometry
 
     v, f = check_mesh(vertices, faces)
     lab = check_labels(labels, f.shape[0])
     topo = build_topology(f, v.shape[0]) if topology is None else topology
+    normals, areas, _ = face_geometry(v, f)
+    net = boundary_network(v, f, lab, topology=topo)
+    return noise_of(v, f, topo, net.chain_vertices, normals, areas)
+
+
+def noise_of(v, f, topo, boundary_vertices, normals, areas):
+    """`mesh_noise` with the boundary vertices and face geometry at hand."""
     n = v.shape[0]
-    e = topo.edges.astype(np.int64)
+    e = topo.edges
     if e.shape[0] == 0:
         return 0.0
-    # boundary vertices: on a border edge or an edge between regions
-    cnt = np.diff(topo.edge_face_offsets)
-    first = topo.edge_faces[topo.edge_face_offsets[:-1][cnt > 0]]
-    bad = np.zeros(n, dtype=bool)
-    lab_min = np.full(e.shape[0], -1)
-    lab_max = np.full(e.shape[0], -1)
-    if first.size:
-        ef = topo.edge_faces.astype(np.int64)
-        eid = np.repeat(np.arange(e.shape[0]), cnt)
-        lf = lab[ef]
-        lab_min = np.full(e.shape[0], np.iinfo(np.int64).max)
-        lab_max = np.full(e.shape[0], -1)
-        np.minimum.at(lab_min, eid, lf)
-        np.maximum.at(lab_max, eid, lf)
-    split = (cnt != 2) | (lab_min != lab_max)
-    bad[e[split].ravel()] = True
     a = np.concatenate([e[:, 0], e[:, 1]])
     b = np.concatenate([e[:, 1], e[:, 0]])
     k = np.bincount(a, minlength=n).astype(np.float64)
-    ok = (~bad) & (k >= 3)
+    ok = k >= 3
+    ok[boundary_vertices] = False
     if np.count_nonzero(ok) < 10:
         return 0.0
-    pb = v[b]
-    s1 = np.stack([np.bincount(a, weights=pb[:, i], minlength=n) for i in range(3)], axis=1)
-    s2 = np.empty((n, 3, 3))
-    for i in range(3):
-        for j in range(i, 3):
-            s2[:, i, j] = s2[:, j, i] = np.bincount(a, weights=pb[:, i] * pb[:, j], minlength=n)
-    kk = k[ok]
-    mean = s1[ok] / kk[:, None]
-    cov = s2[ok] / kk[:, None, None] - mean[:, :, None] * mean[:, None, :]
-    _, vec = np.linalg.eigh(cov)
-    normal = vec[:, :, 0]
-    r = np.abs(np.einsum("ij,ij->i", normal, v[ok] - mean))
-    km = float(np.median(kk))
+    corner = f.ravel()
+    vn = np.stack([np.bincount(corner, weights=np.repeat(areas * normals[:, i], 3), minlength=n)
+                   for i in range(3)], axis=1)
+    s1 = np.stack([np.bincount(a, weights=v[b, i], minlength=n) for i in range(3)], axis=1)
+    idx = np.flatnonzero(ok)
+    ln = np.linalg.norm(vn[idx], axis=1)
+    good = ln > 0
+    idx = idx[good]
+    if idx.size < 10:
+        return 0.0
+    mean = s1[idx] / k[idx, None]
+    r = np.abs(np.einsum("ij,ij->i", vn[idx] / ln[good, None], v[idx] - mean))
+    km = float(np.median(k[idx]))
     return float(1.4826 * np.median(r) * np.sqrt(km / (km + 1.0)))
+
+
+def default_tolerance(v, noise):
+    """``max(TOLERANCE_NOISE * noise, TOLERANCE_FLOOR * diagonal)``."""
+    diag = float(np.linalg.norm(v.max(0) - v.min(0))) if v.shape[0] else 0.0
+    return max(TOLERANCE_NOISE * noise, TOLERANCE_FLOOR * diag)
 
 
 @njit(cache=True)
