@@ -97,10 +97,11 @@ def test_segment_every_format_and_stage(capsys, tmp_path, part_seg):
     code, out, err = run(capsys, "segment", PART, "-o", tmp_path, "--format", "all", "--stages")
     assert code == 0, err
     names = set(os.listdir(tmp_path))
-    expected = {f"featuretype.{s}" for s in ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")}
+    expected = {f"featuretype.{s}" for s in ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply",
+                                             "simplified.ply")}
     expected |= {f"featuretype.stage{n}.{s}" for n in (1, 2, 3) for s in ("seg", "ply")}
     assert names == expected
-    assert "wrote 14 files" in out
+    assert "wrote 15 files" in out
     for n, name in enumerate(seg.stage_labels, start=1):
         lab = [int(x) for x in (tmp_path / f"featuretype.stage{n}.seg").read_text().split()]
         assert lab == seg.stage_labels[name].tolist()

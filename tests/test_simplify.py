@@ -459,3 +459,71 @@ def test_region_moment_kernels_equal_numpy(seed, k):
         sel = f[lab == r].ravel()
         ref = np.abs(v[sel] @ n[r] - d[r]).max() if sel.size else 0.0
         assert got[r] == pytest.approx(ref, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# Command line and files, read back
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".obj", ".stl", ".glb"])
+def test_cli_simplify_writes_a_mesh_that_reads_back(capsys, tmp_path, suffix):
+    from meshseg.cli import main
+
+    src = DATA / "1-7-11-11-14-23.off"
+    m = read_mesh(src)
+    seg = segment(m.vertices, m.faces)
+    ref = simplify(m.vertices, m.faces, seg)
+    out = tmp_path / f"part{suffix}"
+    code = main(["simplify", str(src), "-o", str(out)])
+    text, err = capsys.readouterr()
+    assert code == 0, err
+    assert f"{m.n_faces:,} -> {ref.faces.shape[0]:,} triangles" in text
+    assert f"{ref.n_regions:,} regions" in text and f"wrote {out}" in text
+    back = read_mesh(out)
+    assert back.n_faces == ref.faces.shape[0]
+    assert_closed_oriented_manifold(back.faces)
+    np.testing.assert_allclose(np.sort(back.vertices, axis=0), np.sort(ref.vertices, axis=0), atol=1e-6)
+    if suffix == ".ply":
+        ply = trimesh.load(out, process=False)
+        colors = ply.visual.face_colors
+        for r in np.unique(ref.labels):
+            assert np.unique(colors[ref.labels == r], axis=0).shape[0] == 1
+    # existing output is kept without --force
+    code = main(["simplify", str(src), "-o", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 1 and "already exists" in err
+
+
+def test_cli_simplify_options_and_errors(capsys, tmp_path):
+    from meshseg.cli import main
+
+    v, f = subdivided_box(2)
+    src = tmp_path / "box.ply"
+    trimesh.Trimesh(v, f, process=False).export(src)
+    out = tmp_path / "box.simple.obj"
+    code = main(["simplify", str(src), "-o", str(out), "--tolerance", "0.001", "--region-angle", "20"])
+    text, err = capsys.readouterr()
+    assert code == 0, err
+    assert "192 -> 12 triangles (8 vertices), 6 regions (6 planar)" in text
+    assert "tolerance 0.001" in text
+    code = main(["simplify", str(src), "-o", str(tmp_path / "x.xyz")])
+    _, err = capsys.readouterr()
+    assert code == 1 and "unsupported output format '.xyz'" in err
+    code = main(["simplify", str(src), "-o", str(out), "--force", "--tolerance", "-1"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "--tolerance" in err
+
+
+def test_segment_format_simplified_writes_stem_simplified_ply(capsys, tmp_path):
+    from meshseg.cli import main
+
+    src = DATA / "nut.ply"
+    m = read_mesh(src)
+    ref = simplify(m.vertices, m.faces, segment(m.vertices, m.faces))
+    code = main(["segment", str(src), "-o", str(tmp_path), "--format", "simplified"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    back = read_mesh(tmp_path / "nut.simplified.ply")
+    assert back.n_faces == ref.faces.shape[0] < m.n_faces
+    assert_closed_oriented_manifold(back.faces)
+    np.testing.assert_allclose(back.vertices, ref.vertices)

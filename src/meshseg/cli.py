@@ -1,4 +1,4 @@
-"""The ``meshseg`` command line: ``segment``, ``info``, ``demo``, ``evaluate``.
+"""The ``meshseg`` command line: ``segment``, ``simplify``, ``info``, ``demo``, ``evaluate``.
 
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
@@ -23,7 +23,7 @@ NORMAL_FILTERS = ("bilateral", "guided")
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified")
 DEFAULT_FORMATS = ("seg", "ply", "json")
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
@@ -127,6 +127,25 @@ def build_parser():
     p.set_defaults(handler=_cmd_segment)
 
     p = sub.add_parser(
+        "simplify", parents=[common],
+        help="segment a mesh and write a light mesh whose planar regions are few large triangles",
+        description=(
+            "Segment INPUT, replace every planar region by a triangulation of its "
+            "boundary corners (non-planar regions keep their triangles) and write "
+            "OUTPUT (.ply .obj .stl .glb, region colours where the format has them)."
+        ),
+    )
+    _add_segment_args(p, outputs=False)
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT",
+                   help="output mesh file (.ply .obj .stl .glb)")
+    p.add_argument(
+        "--tolerance", type=_distance, default=None, metavar="D",
+        help="largest plane-fit distance of a planar region and largest vertex move "
+        "(default: from the mesh's measured noise, see docs/ALGORITHM.md)",
+    )
+    p.set_defaults(handler=_cmd_simplify)
+
+    p = sub.add_parser(
         "info", parents=[common],
         help="what meshseg sees in a mesh file (no segmentation)",
         description=(
@@ -174,9 +193,12 @@ def build_parser():
     return parser
 
 
-def _add_segment_args(p):
+def _add_segment_args(p, *, outputs=True):
+    """The segment options; with `outputs`, also ``--outdir``, ``--format`` and ``--stages``."""
     p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf); never modified")
-    p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
+    if outputs:
+        p.add_argument("-o", "--outdir", default=".",
+                       help="directory for the outputs, created if needed (default: .)")
     g = p.add_argument_group("noisy input")
     g.add_argument(
         "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
@@ -232,16 +254,18 @@ def _add_segment_args(p):
         "--unoriented", action="store_true",
         help="treat normals as lines (|cos|), for inconsistently wound meshes",
     )
-    g.add_argument(
-        "--format", dest="formats", action="append", type=_formats, metavar="LIST",
-        help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
-        "group per region), glb, npz (labels of every stage), edges (boundary "
-        "polylines: edges.obj and edges.ply), or all (default: seg,ply,json)",
-    )
-    g.add_argument(
-        "--stages", action="store_true",
-        help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
-    )
+    if outputs:
+        g.add_argument(
+            "--format", dest="formats", action="append", type=_formats, metavar="LIST",
+            help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
+            "group per region), glb, npz (labels of every stage), edges (boundary "
+            "polylines: edges.obj and edges.ply), simplified (STEM.simplified.ply, see "
+            "'meshseg simplify'), or all (default: seg,ply,json)",
+        )
+        g.add_argument(
+            "--stages", action="store_true",
+            help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
+        )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
 
@@ -417,9 +441,8 @@ def _progress_enabled(args):
 # segment
 
 
-def _cmd_segment(args):
-    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
-    params = {
+def _segment_params(args):
+    return {
         "tri_angle": args.tri_angle,
         "lsc": args.lsc,
         "region_angle": args.region_angle,
@@ -429,6 +452,11 @@ def _cmd_segment(args):
         "normal_smoothing": args.normal_smoothing,
         "normal_filter": args.normal_filter,
     }
+
+
+def _cmd_segment(args):
+    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
+    params = _segment_params(args)
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()
     try:
@@ -519,7 +547,8 @@ def _prepare_outdir(outdir):
 
 def _targets(outdir, stem, formats, stages):
     """(path, stage or None) for every file to write, in writing order."""
-    out = [(os.path.join(outdir, f"{stem}.{fmt}"), None) for fmt in formats]
+    suffix = {"simplified": "simplified.ply"}
+    out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
         n = _STAGE_NUMBER[name]
         for fmt in ("seg", "ply"):
@@ -574,6 +603,56 @@ def _summary(label, seg, seconds, written, outdir):
         f"in {seconds:.2f} s; wrote {len(written)} file{'' if len(written) == 1 else 's'} "
         f"to {where}{os.sep}: {names}"
     )
+
+
+# ----------------------------------------------------------------------------
+# simplify
+
+
+def _distance(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a distance, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite distance >= 0, got {text}")
+    return value
+
+
+def _cmd_simplify(args):
+    from .export import MESH_SUFFIXES, write_mesh
+    from .io import read_mesh
+    from .simplify import simplify
+
+    out = args.output
+    suffix = os.path.splitext(out)[1].lower()
+    if suffix not in MESH_SUFFIXES:
+        raise CommandError(f"{out}: unsupported output format '{suffix}' (supported: {', '.join(MESH_SUFFIXES)})")
+    status = _Status(_progress_enabled(args))
+    t0 = time.perf_counter()
+    try:
+        status.set(f"reading {args.input}")
+        mesh = read_mesh(args.input)
+        outdir = os.path.dirname(os.path.abspath(out))
+        if not os.path.isdir(outdir):
+            raise CommandError(f"{out}: output directory {outdir} does not exist")
+        _check_targets([(out, None)], [args.input], args.force)
+        seg, _ = _segment_mesh(mesh, _segment_params(args), status)
+        status.set(f"simplifying {seg.n_regions:,} regions")
+        res = simplify(mesh.vertices, mesh.faces, seg, tolerance=args.tolerance)
+        status.set(f"writing {out}")
+        write_mesh(out, res.vertices, res.faces, res.labels)
+    finally:
+        status.close()
+    seconds = time.perf_counter() - t0
+    kept = f", {res.n_untriangulable:,} kept as they were" if res.n_untriangulable else ""
+    print(
+        f"{args.input}: {res.input_faces:,} -> {res.faces.shape[0]:,} triangles "
+        f"({res.vertices.shape[0]:,} vertices), {res.n_regions:,} regions "
+        f"({int(res.planar.sum()):,} planar{kept}), largest distance {res.max_distance:.3g} "
+        f"(tolerance {res.tolerance:.3g}) in {seconds:.2f} s; wrote {out}"
+    )
+    return 0
 
 
 # ----------------------------------------------------------------------------

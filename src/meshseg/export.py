@@ -18,7 +18,13 @@
 ``.npz``         the labels and every stage's labels as arrays (`write_npz`)
 ``.edges.obj``   the region boundary network as polylines (``l`` records)
 ``.edges.ply``   the same as PLY ``edge`` elements (`write_edges`)
+``.simplified``  the planar simplification (`meshseg.simplify`) as a
+``.ply``         coloured PLY (`write_simplified`)
 ===============  ===========================================================
+
+`write_mesh` writes any triangle mesh with region labels as PLY, OBJ, GLB
+or binary STL (`write_stl`: no colours; the region id in each facet's
+attribute bytes), by suffix.
 
 Every writer builds the file under a temporary name in the target
 directory and then ``os.replace``-s it onto the target, so a reader (or an
@@ -53,10 +59,16 @@ __all__ = [
     "write_glb",
     "write_npz",
     "write_edges",
+    "write_mesh",
+    "write_simplified",
+    "write_stl",
 ]
 
 #: Suffixes `write_segmentation` understands (longest match wins).
-OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply")
+OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply",
+                   ".simplified.ply")
+#: Suffixes `write_mesh` understands.
+MESH_SUFFIXES = (".ply", ".obj", ".glb", ".stl")
 
 _GOLDEN = 0.6180339887498949  # 1/phi: consecutive ids get far-apart hues
 # (saturation, value) levels cycled with the id, so ids whose hues are close
@@ -215,7 +227,7 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
             raise ValueError(
                 f"`stage` must be one of {sorted(segmentation.stage_labels)}, got {stage!r}"
             )
-        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply"):
+        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply", ".simplified.ply"):
             raise ValueError(f"`stage` is not supported for {suffix} files")
         labels = segmentation.stage_labels[stage]
         pairs = None
@@ -231,6 +243,8 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
         write_json(path, segmentation, mesh_stats=mesh_stats)
     elif suffix == ".npz":
         write_npz(path, segmentation)
+    elif suffix == ".simplified.ply":
+        write_simplified(path, vertices, faces, segmentation)
     else:
         write_edges(path, vertices, segmentation.boundaries)
 
@@ -383,6 +397,69 @@ def write_glb(path, vertices, faces, labels, *, region_pairs=None):
     data = mesh.export(file_type="glb")
     with atomic_write(path) as fh:
         fh.write(data)
+
+
+def write_stl(path, vertices, faces, labels):
+    """Write a binary STL; each facet's 2 attribute bytes hold its region id
+    (modulo 65536). STL has no shared vertices and no colours.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written.
+    """
+    v, f = check_mesh(vertices, faces)
+    lab = check_labels(labels, f.shape[0])
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+    rec = np.empty(f.shape[0], dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["n"] = n
+    rec["v"] = tri
+    rec["a"] = lab % 65536
+    head = f"meshseg {_version()}: attribute = region".encode("ascii")[:80].ljust(80, b" ")
+    with atomic_write(path) as fh:
+        fh.write(head)
+        fh.write(np.uint32(f.shape[0]).tobytes())
+        fh.write(rec.tobytes())
+
+
+def write_mesh(path, vertices, faces, labels, *, region_pairs=None):
+    """Write a mesh with region labels, in the format its suffix names
+    (one of `MESH_SUFFIXES`: `write_ply`, `write_obj`, `write_glb`,
+    `write_stl`).
+
+    Raises
+    ------
+    ValueError
+        If the suffix is not one of `MESH_SUFFIXES`.
+    OSError
+        If the file cannot be written.
+    """
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix == ".ply":
+        write_ply(path, vertices, faces, labels, region_pairs=region_pairs)
+    elif suffix == ".obj":
+        write_obj(path, vertices, faces, labels)
+    elif suffix == ".glb":
+        write_glb(path, vertices, faces, labels, region_pairs=region_pairs)
+    elif suffix == ".stl":
+        write_stl(path, vertices, faces, labels)
+    else:
+        raise ValueError(
+            f"{os.fspath(path)}: unsupported mesh format '{suffix}' (supported: {', '.join(MESH_SUFFIXES)})"
+        )
+
+
+def write_simplified(path, vertices, faces, segmentation, *, tolerance=None):
+    """Write the planar simplification of a segmentation (`meshseg.simplify`)
+    with `write_mesh`; returns the `meshseg.Simplification`."""
+    from .simplify import simplify
+
+    result = simplify(vertices, faces, segmentation, tolerance=tolerance)
+    write_mesh(path, result.vertices, result.faces, result.labels)
+    return result
 
 
 def write_npz(path, segmentation):
