@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from conftest import DATA, flat_icosahedron, grid, subdivided_box
+from conftest import DATA, flat_icosahedron, grid, small_meshes, subdivided_box
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -527,3 +527,37 @@ def test_segment_format_simplified_writes_stem_simplified_ply(capsys, tmp_path):
     assert back.n_faces == ref.faces.shape[0] < m.n_faces
     assert_closed_oriented_manifold(back.faces)
     np.testing.assert_allclose(back.vertices, ref.vertices)
+
+
+# ---------------------------------------------------------------------------
+# Any input
+
+
+def _is_closed_oriented_manifold(f):
+    if len(f) == 0 or np.any(f[:, 0] == f[:, 1]) or np.any(f[:, 1] == f[:, 2]) or np.any(f[:, 0] == f[:, 2]):
+        return False
+    d = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    if np.unique(d, axis=0).shape[0] != d.shape[0]:
+        return False
+    _, cnt = np.unique(np.sort(d, axis=1), axis=0, return_counts=True)
+    return bool(np.all(cnt == 2))
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_meshes(), st.integers(0, 2**32 - 1), st.sampled_from([None, 0.0, 0.01, 0.3]))
+def test_simplify_any_mesh_keeps_every_region_and_closedness(mesh, seed, tol):
+    v, f = mesh
+    rng = np.random.default_rng(seed)
+    lab = segment(v, f).labels if rng.random() < 0.5 else rng.integers(0, 4, len(f))
+    res = simplify(v, f, lab, tolerance=tol)
+    assert set(np.unique(res.labels)) == set(np.unique(lab))
+    assert res.faces.min() >= 0 and res.faces.max() < len(res.vertices)
+    assert res.max_vertex_move <= res.tolerance * (1 + 1e-9) + 1e-15
+    if _is_closed_oriented_manifold(f):
+        assert _is_closed_oriented_manifold(res.faces)
+    # regions that kept their triangles kept all of them, unmoved
+    kept = [r for r in np.unique(lab) if not res.planar[r] or r in res.untriangulable]
+    for r in kept:
+        a = np.sort(np.sort(v[f[lab == r]], axis=1).reshape(-1, 9), axis=0)
+        b = np.sort(np.sort(res.vertices[res.faces[res.labels == r]], axis=1).reshape(-1, 9), axis=0)
+        np.testing.assert_array_equal(a, b)

@@ -23,3 +23,7 @@ check_header Eigen/Dense "install Eigen (apt-get install -y libeigen3-dev) or se
 "$CXX" -std=c++17 $CXXFLAGS -DCGAL_EIGEN3_ENABLED -I"$EIGEN" \
     -o "$here/cgal_segment" "$here/cgal_segment.cpp" -lgmp -lmpfr
 echo "built $here/cgal_segment"
+# shellcheck disable=SC2086
+"$CXX" -std=c++17 $CXXFLAGS -DCGAL_EIGEN3_ENABLED -I"$EIGEN" \
+    -o "$here/cgal_vsa_mesh" "$here/cgal_vsa_mesh.cpp" -lgmp -lmpfr
+echo "built $here/cgal_vsa_mesh"
