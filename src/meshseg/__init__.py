@@ -17,6 +17,7 @@ from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
 from .simplify import Simplification, simplify
+from .html_viewer import show
 
 try:
     __version__ = version("meshseg")
@@ -36,6 +37,7 @@ __all__ = [
     "read_mesh",
     "segment",
     "simplify",
+    "show",
     "weld_vertices",
     "write_labels",
 ]

@@ -23,8 +23,9 @@ NORMAL_FILTERS = ("bilateral", "guided")
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified", "html", "png")
 DEFAULT_FORMATS = ("seg", "ply", "json")
+DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
 _STAGE_TITLE = {
@@ -71,6 +72,25 @@ def _whole_number(minimum):
         return value
 
     return parse
+
+
+def _png_size(text):
+    from .render import parse_size
+
+    try:
+        return parse_size(text)
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _view(text):
+    from .render import parse_view
+
+    try:
+        parse_view(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _formats(text):
@@ -260,11 +280,22 @@ def _add_segment_args(p, *, outputs=True):
             help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
             "group per region), glb, npz (labels of every stage), edges (boundary "
             "polylines: edges.obj and edges.ply), simplified (STEM.simplified.ply, see "
-            "'meshseg simplify'), or all (default: seg,ply,json)",
+            "'meshseg simplify'), html (interactive viewer, one offline "
+            "page), png (picture), or all (default: seg,ply,json)",
         )
         g.add_argument(
             "--stages", action="store_true",
-            help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
+            help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...; "
+            "and STEM.stageN.png with --format png)",
+        )
+        g.add_argument(
+            "--png-size", type=_png_size, default=(1600, 1200), metavar="WxH",
+            help="size of the .png pictures in pixels (default: 1600x1200)",
+        )
+        g.add_argument(
+            "--view", type=_view, default="iso", metavar="VIEW",
+            help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
+            "left, right, top, bottom or X,Y,Z (default: iso, i.e. 1,1,1)",
         )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
@@ -470,7 +501,7 @@ def _cmd_segment(args):
         targets = _targets(outdir, stem, formats, stages)
         _check_targets(targets, [args.input], args.force)
         seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_all(targets, mesh, seg, stats, status)
+        written = _write_all(targets, mesh, seg, stats, status, png_size=args.png_size, view=args.view)
     finally:
         status.close()
     seconds = time.perf_counter() - t0
@@ -551,7 +582,7 @@ def _targets(outdir, stem, formats, stages):
     out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
         n = _STAGE_NUMBER[name]
-        for fmt in ("seg", "ply"):
+        for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
 
@@ -581,13 +612,14 @@ def _check_targets(targets, inputs, force):
         )
 
 
-def _write_all(targets, mesh, seg, stats, status):
+def _write_all(targets, mesh, seg, stats, status, png_size=None, view=None):
     from .export import write_segmentation
 
     written = []
     for path, stage in targets:
         status.set(f"writing {path}")
-        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats)
+        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats,
+                           png_size=png_size, view=view)
         written.append(path)
     return written
 
@@ -732,7 +764,7 @@ def _cmd_demo(args):
             ("featuretype", "featuretype.STL (CAD, MIT)", cad.vertices, cad.faces, cad),
         ]
         targets = {
-            key: _targets(outdir, key, DEFAULT_FORMATS, stages) for key, *_ in models
+            key: _targets(outdir, key, DEMO_FORMATS, stages) for key, *_ in models
         }
         _check_targets([t for ts in targets.values() for t in ts], [], args.force)
         rows, written = [], []
@@ -763,6 +795,10 @@ def _cmd_demo(args):
         f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
         "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
     )
+    print("pictures and viewers (open the .html files in a browser, offline):")
+    for path in written:
+        if path.endswith((".html", ".png")):
+            print(f"  {path}")
     return 0
 
 
