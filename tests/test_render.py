@@ -184,3 +184,11 @@ def test_cli_refuses_a_bad_png_size(capsys, tmp_path):
     part = meshseg.demo.bundled_model_path()
     assert main(["segment", part, "-o", str(tmp_path), "--format", "png", "--png-size", "big"]) == 2
     assert "1600x1200" in capsys.readouterr().err
+
+
+def test_cli_view_with_a_leading_minus():
+    from meshseg.cli import build_parser
+
+    args = build_parser().parse_args(["segment", "part.stl", "--view=-1,-1,1", "--png-size", "64x48"])
+    assert (args.view, args.png_size) == ("-1,-1,1", (64, 48))
+    np.testing.assert_allclose(render.parse_view(args.view), np.array([-1.0, -1.0, 1.0]) / np.sqrt(3))

@@ -261,6 +261,11 @@ def test_region_angle_replay_on_the_noisy_icosahedron(browser, tmp_path, icosahe
         lab = seg.stage_labels["region_merging"]
         pairs = region_pairs(lab, seg.topology.face_pairs)
         assert pg.js("meshsegViewer.regionColors()") == region_colors(int(lab.max()) + 1, pairs)[:, :3].tolist()
+        # stage 1's 900 regions step through many candidate colours
+        lab1 = seg.stage_labels["triangle_merging"]
+        pg.js("meshsegViewer.setStage('triangle_merging')")
+        pairs = region_pairs(lab1, seg.topology.face_pairs)
+        assert pg.js("meshsegViewer.regionColors()") == region_colors(int(lab1.max()) + 1, pairs)[:, :3].tolist()
         lab45 = seg.hierarchy.labels_at(45.0)
         pg.js("meshsegViewer.setRegionAngle(45)")
         pairs = region_pairs(lab45, seg.topology.face_pairs)

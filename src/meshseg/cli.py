@@ -295,7 +295,8 @@ def _add_segment_args(p, *, outputs=True):
         g.add_argument(
             "--view", type=_view, default="iso", metavar="VIEW",
             help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
-            "left, right, top, bottom or X,Y,Z (default: iso, i.e. 1,1,1)",
+            "left, right, top, bottom or X,Y,Z, written --view=-1,-1,1 when it starts with a "
+        "minus (default: iso, i.e. 1,1,1)",
         )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
