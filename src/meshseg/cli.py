@@ -26,6 +26,7 @@ __all__ = ["main", "run", "build_parser"]
 FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified", "html", "png")
 DEFAULT_FORMATS = ("seg", "ply", "json")
 DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
+DEMO_PNG_SIZE = (800, 600)
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
 _STAGE_TITLE = {
@@ -783,7 +784,7 @@ def _cmd_demo(args):
                 status.set(f"writing {path}")
                 from .export import write_segmentation
 
-                write_segmentation(path, vv, ff, seg, stage=stage, mesh_stats=stats)
+                write_segmentation(path, vv, ff, seg, stage=stage, mesh_stats=stats, png_size=DEMO_PNG_SIZE)
                 written.append(path)
             rows.append((title, ff.shape[0], seg, sum(seg.stage_seconds.values())))
     finally:
