@@ -79,7 +79,6 @@ class Page:
     def canvas_pixels(self):
         from PIL import Image
 
-        self.page.add_style_tag(content=".ms-panel, .ms-info { display: none !important; }")
         self.js("meshsegViewer.drawn()")
         data = self.page.locator("canvas").screenshot()
         return np.asarray(Image.open(io.BytesIO(data)).convert("RGB")).astype(int)
@@ -121,7 +120,7 @@ def _check_picking(pg, v, f, labels, step=24, min_checked=40):
     Only pixels whose neighbours 3 px away hit the same region are compared
     (float32 in the page against float64 here may differ on an edge).
     """
-    w, h = VIEWPORT["width"], pg.js("document.querySelector('canvas').clientHeight")
+    w, h = pg.js("[document.querySelector('canvas').clientWidth, document.querySelector('canvas').clientHeight]")
     pts = [[x, y] for y in range(step // 2, h, step) for x in range(step // 2, w, step)]
     got = pg.js("pts => pts.map(([x, y]) => [meshsegViewer.regionAt(x, y), meshsegViewer.ray(x, y),"
                 " meshsegViewer.ray(x - 3, y), meshsegViewer.ray(x + 3, y),"

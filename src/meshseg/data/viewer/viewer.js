@@ -301,7 +301,11 @@
       el("td", row, s.regions.toLocaleString("en"));
       el("td", row, s.seconds === null ? "-" : s.seconds.toFixed(3));
     }
-    const main = el("div", document.body, null, "ms-main");
+    // a side bar for the controls and details, so that nothing covers the
+    // canvas: every canvas pixel is the mesh or the background
+    const body = el("div", document.body, null, "ms-body");
+    const side = el("div", body, null, "ms-side");
+    const main = el("div", body, null, "ms-main");
     const renderer = new T.WebGLRenderer({ antialias: m <= 2000000, preserveDrawingBuffer: true });
     renderer.outputColorSpace = T.LinearSRGBColorSpace;
     renderer.toneMapping = T.NoToneMapping;
@@ -310,7 +314,7 @@
     const canvas = renderer.domElement;
     canvas.className = "ms-canvas";
 
-    const panel = el("div", main, null, "ms-panel");
+    const panel = el("div", side, null, "ms-panel");
     const stageSel = el("select", el("label", panel, "stage "));
     for (const s of stageNames) {
       const o = el("option", stageSel, STAGE_TITLE[s]);
@@ -335,7 +339,7 @@
     toggle("junctions", junctions, true);
     toggle("wireframe", wire, false);
     const resetBtn = el("button", panel, "reset view");
-    const info = el("div", main, "hover or click a region", "ms-info");
+    const info = el("div", side, "hover or click a region", "ms-info");
 
     // ------------------------------------------------ camera
     const sphere = geom.boundingSphere;
