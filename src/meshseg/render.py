@@ -36,7 +36,8 @@ from numba import njit
 
 from ._validate import check_labels, check_mesh
 
-__all__ = ["VIEWS", "parse_size", "parse_view", "render_labels", "face_buffer", "write_png", "encode_png"]
+__all__ = ["VIEWS", "boundary_edges", "encode_png", "face_buffer", "parse_size", "parse_view", "render_labels",
+           "write_png"]
 
 #: Named view directions (from the mesh towards the eye).
 VIEWS = {
