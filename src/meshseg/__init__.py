@@ -12,6 +12,7 @@ constraint, iterative region merging and boundary trimming.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .batching import batch
 from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
@@ -29,6 +30,7 @@ __all__ = [
     "STAGES",
     "Segmentation",
     "__version__",
+    "batch",
     "filter_normals",
     "read_labels",
     "read_mesh",

@@ -1,4 +1,4 @@
-"""The ``meshseg`` command line: ``segment``, ``info``, ``demo``, ``evaluate``.
+"""The ``meshseg`` command line: ``segment``, ``info``, ``demo``, ``evaluate``, ``batch``.
 
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
@@ -171,6 +171,24 @@ def build_parser():
     p.add_argument("ground_truths", metavar="GROUNDTRUTH", nargs="+", help="reference .seg file(s)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON")
     p.set_defaults(handler=_cmd_evaluate)
+
+    p = sub.add_parser(
+        "batch", parents=[common],
+        help="segment every mesh of folders, patterns or lists, on a local or Dask cluster",
+        description=(
+            "Segment every INPUT file as 'meshseg segment' would, with the same options, "
+            "writing each file's outputs under OUTDIR in its relative folder, on a local "
+            "cluster of -j single-threaded worker processes or the Dask cluster at "
+            "--scheduler. One record per file goes to OUTDIR/meshseg-batch.jsonl as it "
+            "ends (ok, error, timeout or crashed); --resume finishes an interrupted batch. "
+            "Exit status 1 when some file is not ok."
+        ),
+    )
+    _add_segment_args(p)
+    from .batching import add_arguments as _add_batch_args
+
+    _add_batch_args(p)
+    p.set_defaults(handler=_cmd_batch)
     return parser
 
 
@@ -418,6 +436,24 @@ def _progress_enabled(args):
 
 
 def _cmd_segment(args):
+    status = _Status(_progress_enabled(args))
+    t0 = time.perf_counter()
+    try:
+        seg, written, outdir = _segment_and_write(args, status)
+    finally:
+        status.close()
+    seconds = time.perf_counter() - t0
+    print(_summary(args.input, seg, seconds, written, outdir))
+    return 0
+
+
+def _segment_and_write(args, status):
+    """Read ``args.input``, segment it with `args`' options and write the outputs.
+
+    What ``meshseg segment`` does for one file, without the printing; ``meshseg
+    batch`` calls it for every file with ``input``, ``outdir`` and ``force``
+    replaced. Returns ``(seg, written paths, outdir)``.
+    """
     formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
     params = {
         "tri_angle": args.tri_angle,
@@ -429,25 +465,18 @@ def _cmd_segment(args):
         "normal_smoothing": args.normal_smoothing,
         "normal_filter": args.normal_filter,
     }
-    status = _Status(_progress_enabled(args))
-    t0 = time.perf_counter()
-    try:
-        from .io import read_mesh
+    from .io import read_mesh
 
-        status.set(f"reading {args.input}")
-        mesh = read_mesh(args.input)
-        stem = _stem(args.input)
-        outdir = _prepare_outdir(args.outdir)
-        stages = _stages_that_run(params) if args.stages else ()
-        targets = _targets(outdir, stem, formats, stages)
-        _check_targets(targets, [args.input], args.force)
-        seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_all(targets, mesh, seg, stats, status)
-    finally:
-        status.close()
-    seconds = time.perf_counter() - t0
-    print(_summary(args.input, seg, seconds, written, outdir))
-    return 0
+    status.set(f"reading {args.input}")
+    mesh = read_mesh(args.input)
+    stem = _stem(args.input)
+    outdir = _prepare_outdir(args.outdir)
+    stages = _stages_that_run(params) if args.stages else ()
+    targets = _targets(outdir, stem, formats, stages)
+    _check_targets(targets, [args.input], args.force)
+    seg, stats = _segment_mesh(mesh, params, status)
+    written = _write_all(targets, mesh, seg, stats, status)
+    return seg, written, outdir
 
 
 def _segment_mesh(mesh, params, status):
@@ -574,6 +603,12 @@ def _summary(label, seg, seconds, written, outdir):
         f"in {seconds:.2f} s; wrote {len(written)} file{'' if len(written) == 1 else 's'} "
         f"to {where}{os.sep}: {names}"
     )
+
+
+def _cmd_batch(args):
+    from .batching import run_command
+
+    return run_command(args)
 
 
 # ----------------------------------------------------------------------------
