@@ -205,7 +205,8 @@ def batch(inputs, outdir, *, client=None, workers=None, scheduler=None, timeout=
         The summary, also written to ``outdir/meshseg-batch-summary.json``:
         ``files``, ``ok``, ``error``, ``timeout``, ``crashed``, ``resumed``,
         ``triangles``, ``seconds``, ``triangles_per_second``, ``workers``,
-        ``slowest``, ``failed``, ``ledger``, ``summary``.
+        ``warm_ups`` (per worker: kernels ``compiled`` and ``seconds``),
+        ``slowest``, ``failed``, ``ledger``, ``summary``, ``parameters``, ``version``.
 
     Raises
     ------
@@ -269,7 +270,7 @@ def _run(inputs, outdir, options, *, client, workers, scheduler, timeout, resume
     tri = [0]
     slowest, failed, ledger = [], [], []
     t0 = time.perf_counter()
-    n_workers = 0
+    run = {"workers": 0, "warm_ups": []}
 
     def record(rec):
         if not ledger:  # opened at the first result: a batch that fails to start leaves no ledger
@@ -294,7 +295,7 @@ def _run(inputs, outdir, options, *, client, workers, scheduler, timeout, resume
             with _cluster(client, scheduler, workers) as c:
                 from .dask_runner import run_jobs
 
-                n_workers = run_jobs(c, options, jobs, timeout=timeout, on_result=on_result)
+                run = run_jobs(c, options, jobs, timeout=timeout, on_result=on_result)
         if not ledger:
             ledger.append(Ledger.open(outdir, keep))
     finally:
@@ -309,7 +310,8 @@ def _run(inputs, outdir, options, *, client, workers, scheduler, timeout, resume
         "triangles": tri[0],
         "seconds": round(seconds, 3),
         "triangles_per_second": round(tri[0] / seconds, 1) if seconds > 0 else 0.0,
-        "workers": n_workers,
+        "workers": run["workers"],
+        "warm_ups": run["warm_ups"],
         "slowest": [{"path": r["path"], "status": r["status"], "seconds": r["seconds"],
                      "triangles": r.get("triangles")} for r in slowest],
         "failed": failed[:FAILED_LISTED],

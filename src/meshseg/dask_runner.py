@@ -1,22 +1,24 @@
 """Run a batch's files on ``dask.distributed``: slots, warm-up, timeouts, crashes.
 
-The coordinator (`run_jobs`) hands one file at a time to each free thread of
-a worker, pinning the task to that worker (``workers=[address]``,
-``allow_other_workers=False``). It therefore knows at every moment which
-file each worker holds and since when, which gives three things no task
-retry can:
+The coordinator (`run_jobs`) hands each thread of a worker the file it
+runs and one more that waits there (`PREFETCH`), pinning each task to that
+worker (``workers=[address]``, ``allow_other_workers=False``); a worker
+runs its tasks in the order it got them. The coordinator therefore knows at
+every moment which file each worker runs and since when, which gives three
+things no task retry can:
 
-* a **timeout** counts from the moment the file was handed to an idle,
-  warmed-up thread; a file past it gets a ``timeout`` record, its task is
-  cancelled and its worker restarted through its nanny
+* a **timeout** counts from the moment the file's thread was free for it
+  (handed to an idle thread, or the end of the file before it, as the
+  coordinator sees it); a file past it gets a ``timeout`` record, its task
+  is cancelled and its worker restarted through its nanny
   (``Client.restart_workers``; a worker without a nanny is ended instead);
 * a **crash** (segfault, out of memory, killed) is seen either as the
   task's ``KilledWorker`` (a local cluster is started with
   ``distributed.scheduler.allowed-failures`` = 0, so one death is one
   failure) or, on any scheduler, as the worker leaving the cluster while it
   held the file: the file gets a ``crashed`` record and is never retried
-  on another worker; files that were only sharing the restarted worker of
-  a timeout go back to the queue;
+  on another worker; files that were only waiting on that worker, or
+  sharing the restarted worker of a timeout, go back to the queue;
 * **memory**: a worker gets another file only while the estimated peaks of
   the files it holds (about 400 B per triangle, `estimate_peak_bytes`) stay
   within 80 % of its memory limit; a file larger than that runs alone.
@@ -51,6 +53,10 @@ __all__ = ["Job", "run_jobs", "run_file", "warm_up", "estimate_peak_bytes", "fil
 BYTES_PER_TRIANGLE = 400
 #: Share of a worker's memory limit that the files it holds may use.
 MEMORY_SHARE = 0.8
+#: Files handed to a worker beyond one per thread, waiting there for a free thread, so
+#: that a thread never idles while its next file travels from the coordinator.
+PREFETCH = 1
+DIED = "the worker {} died while processing this file (crash, out of memory or killed)"
 #: How many times a warm-up may lose its worker before the batch gives up.
 WARM_UP_DEATHS = 3
 
@@ -275,6 +281,12 @@ class _Worker:
     def held(self):
         return sum(r.job.peak for r in self.running.values())
 
+    def promote(self, now):
+        """The first `nthreads` files handed to this worker are the ones it runs: their clocks start."""
+        for r in list(self.running.values())[: self.nthreads]:
+            if r.started is None:
+                r.started = now
+
 
 class _Running:
     __slots__ = ("job", "future", "worker", "started")
@@ -293,7 +305,8 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
     Every job gets exactly one `on_result` call, in the coordinating
     thread, with `run_file`'s dict or, for a file the batch could not
     finish, ``{"status": "timeout" | "crashed", "error": ..., "seconds":
-    ...}``. Returns the number of workers that took part.
+    ...}``. Returns ``{"workers": how many ran files or warmed up,
+    "warm_ups": [{"worker", "compiled", "seconds"}, ...]}``.
     """
     from distributed import KilledWorker, wait
 
@@ -303,6 +316,7 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
     warming = {}        # future key -> (_Worker, future)
     restarting = set()  # worker ids being replaced after a timeout
     replacing = []      # the threads replacing them
+    warm_ups = []       # {worker, compiled, seconds} of every finished warm-up
     seen_workers = set()
     first_warm_done = False
     warm_deaths = 0
@@ -319,15 +333,15 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
         queue.appendleft(r.job)
 
     def lost(w, message):
-        """Worker `w` left the cluster: its files crashed, unless we restarted it."""
+        """Worker `w` left: the files it ran crashed (unless we restarted it); the ones waiting go back."""
         if workers.get(w.address) is not w:
             return
         for r in list(w.running.values()):
             r.future.cancel()
-            if w.id in restarting:
+            if w.id in restarting or r.started is None:
                 requeue(r)
             else:
-                finish(r, _crash_result(r.job, time.monotonic() - r.started, message))
+                finish(r, _crash_result(r.job, time.monotonic() - r.started, f"{r.job.path}: {message}"))
         for key, (ww, fut) in list(warming.items()):
             if ww is w:
                 fut.cancel()
@@ -349,21 +363,24 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                 if r.worker.id in restarting:
                     requeue(r)
                 elif isinstance(exc, KilledWorker):
-                    finish(r, _crash_result(r.job, now - r.started, f"{r.job.path}: the worker died while "
-                                            "processing this file (crash, out of memory or killed)"))
-                    # the worker is gone: nothing more goes there (its replacement comes as a new worker)
-                    lost(r.worker, f"the worker {r.worker.address} died while processing this file")
+                    # the worker is gone: its running files crashed, its waiting ones go back,
+                    # and nothing more goes there (its replacement joins as a new worker)
+                    lost(r.worker, DIED.format(r.worker.address))
                 else:
-                    finish(r, _crash_result(r.job, now - r.started, f"{r.job.path}: task failed: "
+                    finish(r, _crash_result(r.job, now - (r.started or now), f"{r.job.path}: task failed: "
                                             f"{type(exc).__name__}: {' '.join(str(exc).split())}"))
             else:  # cancelled by someone else: the scheduler lost it
-                finish(r, _crash_result(r.job, now - r.started, f"{r.job.path}: task was cancelled"))
+                finish(r, _crash_result(r.job, now - (r.started or now), f"{r.job.path}: task was cancelled"))
+        for w in workers.values():
+            w.promote(now)
         for key, (w, fut) in list(warming.items()):
             if not fut.done():
                 continue
             del warming[key]
             if fut.status == "finished":
                 info = fut.result()
+                warm_ups.append({"worker": w.address, "compiled": info["compiled"],
+                                 "seconds": round(info["seconds"], 3)})
                 if info.get("memory_limit"):
                     w.memory_limit = info["memory_limit"]
                 w.state = "ready"
@@ -386,7 +403,7 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
             for address, w in list(workers.items()):
                 cur = info.get(address)
                 if cur is None or cur.get("id", w.id) != w.id or cur.get("status") in ("closing", "closed"):
-                    lost(w, f"the worker {address} died while processing this file (crash, out of memory or killed)")
+                    lost(w, DIED.format(address))
             for address, cur in info.items():
                 if address not in workers and cur.get("status", "running") == "running":
                     wid = cur.get("id", address)
@@ -398,7 +415,7 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                 on_idle("waiting for workers")
         # 3. timeouts
         if timeout is not None:
-            for r in [r for r in running.values() if now - r.started > timeout]:
+            for r in [r for r in running.values() if r.started is not None and now - r.started > timeout]:
                 r.future.cancel()
                 w = r.worker
                 finish(r, {"status": "timeout", "seconds": now - r.started,
@@ -422,16 +439,17 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                 break
         # 5. hand out files
         for w in workers.values():
-            while queue and w.state == "ready" and len(w.running) < w.nthreads:
+            while queue and w.state == "ready" and len(w.running) < (1 + PREFETCH) * w.nthreads:
                 job = _take(queue, w)
                 if job is None:
                     break
                 fut = client.submit(run_file, options, job.path, job.outdir, job.force,
                                     key=f"meshseg-file-{job.name}-{uuid.uuid4().hex[:12]}",
                                     workers=[w.address], allow_other_workers=False, pure=False)
-                r = _Running(job, fut, w, time.monotonic())
+                r = _Running(job, fut, w, None)
                 running[fut.key] = r
                 w.running[fut.key] = r
+            w.promote(time.monotonic())
         # 6. wait for something to happen
         futures = [r.future for r in running.values()] + [f for _, f in warming.values()]
         if futures:
@@ -441,9 +459,11 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                 pass
         else:
             time.sleep(poll)
+    for _, fut in warming.values():  # a warm-up the batch no longer needs
+        fut.cancel()
     for t in replacing:  # leave the cluster whole
         t.join()
-    return len(seen_workers)
+    return {"workers": len({u["worker"] for u in warm_ups}), "warm_ups": warm_ups}
 
 
 def _take(queue, w, scan=64):
