@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 
 # `meshseg.normal_filter.METHODS`, spelled out so that `--help` does not import numba.
 NORMAL_FILTERS = ("bilateral", "guided")
@@ -259,12 +260,15 @@ def run():
     freeing every module and numba's compiled code takes about 0.25 s, as
     long as segmenting a 200k-triangle mesh.
     """
+    from .terminal import open_missing_std_streams
+
+    open_missing_std_streams()
     code = main()
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except (OSError, ValueError):  # a closed or broken pipe: exit as Python would
-        sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # closed or broken: nothing to lose
+            pass
     os._exit(code)
 
 
@@ -317,13 +321,25 @@ def main(argv=None):
     if getattr(args, "handler", None) is None:
         parser.print_help(sys.stderr)
         return 2
+    with warnings.catch_warnings():
+        # one line per problem: numpy's RuntimeWarnings and other libraries'
+        # warnings are not shown (they are with --debug); meshseg's own
+        # warnings (e.g. no writable kernel cache) become one line each
+        warnings.showwarning = _warning_line
+        if not debug:
+            warnings.simplefilter("ignore")
+            warnings.filterwarnings("always", category=_meshseg_warning())
+        with _compile_notice():
+            return _run_handler(args, debug)
+
+
+def _run_handler(args, debug):
     from .io import ReadError
 
     try:
         return args.handler(args)
     except KeyboardInterrupt:
-        _fail("interrupted", debug)
-        return 130
+        return _interrupted(debug)
     except (ReadError, CommandError) as exc:
         _fail(str(exc), debug)
         return 1
@@ -332,6 +348,8 @@ def main(argv=None):
         _fail(f"{where}: {exc.strerror or exc}", debug)
         return 1
     except Exception as exc:  # a bug: say so in one line, details with --debug
+        if _caused_by_interrupt(exc):
+            return _interrupted(debug)
         text = " ".join(str(exc).split())
         _fail(
             f"internal error: {type(exc).__name__}: {text} (rerun with --debug for the traceback)",
@@ -340,10 +358,90 @@ def main(argv=None):
         return 1
 
 
-def _fail(message, debug):
+def _caused_by_interrupt(exc):
+    """Ctrl-C inside a compiled kernel surfaces as the SystemError of its return."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupted(debug):
+    """Ctrl-C: exit status 130, quietly (the temporary files are already removed)."""
     if debug:
         traceback.print_exc(file=sys.stderr)
-    print(f"meshseg: error: {message}", file=sys.stderr)
+    return 130
+
+
+def _fail(message, debug):
+    from .terminal import escape, write_line
+
+    if debug:
+        traceback.print_exc(file=sys.stderr)
+    write_line(sys.stderr, f"meshseg: error: {escape(message)}")
+
+
+def _meshseg_warning():
+    from ._jit import MeshsegWarning
+
+    return MeshsegWarning
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    from .terminal import escape, write_line
+
+    write_line(sys.stderr, f"meshseg: warning: {escape(' '.join(str(message).split()))}")
+
+
+class _compile_notice:
+    """While a command runs, meshseg's "compiling kernels" log record goes to stderr once."""
+
+    def __enter__(self):
+        import logging
+
+        self.logger = logging.getLogger("meshseg")
+        self.handler = _StderrNotice()
+        self.logger.addHandler(self.handler)
+        self.level = self.logger.level
+        if self.logger.getEffectiveLevel() > logging.INFO:
+            self.logger.setLevel(logging.INFO)
+        return self
+
+    def __exit__(self, *exc):
+        self.logger.removeHandler(self.handler)
+        self.logger.setLevel(self.level)
+        return False
+
+
+def _stderr_notice_class():
+    import logging
+
+    class StderrNotice(logging.Handler):
+        def emit(self, record):
+            from .terminal import escape, write_line
+
+            try:
+                text = escape(record.getMessage())
+            except Exception:  # a malformed record: not worth failing the command
+                return
+            prefix = "\r\x1b[K" if _isatty(sys.stderr) else ""
+            write_line(sys.stderr, f"{prefix}meshseg: {text}")
+
+    return StderrNotice
+
+
+def _StderrNotice():
+    return _stderr_notice_class()()
+
+
+def _isatty(stream):
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 # ----------------------------------------------------------------------------
@@ -366,8 +464,10 @@ class _Status:
     def set(self, text):
         if not self.enabled:
             return
+        from .terminal import escape
+
         with self._lock:
-            self._text = text
+            self._text = escape(text)
             self._t0 = time.perf_counter()
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, daemon=True)
@@ -378,8 +478,10 @@ class _Status:
         """Print a permanent line above the status line."""
         if not self.enabled:
             return
+        from .terminal import escape
+
         with self._lock:
-            sys.stderr.write(f"\r\x1b[K{line}\n")
+            sys.stderr.write(f"\r\x1b[K{escape(line)}\n")
             sys.stderr.flush()
 
     def close(self):
@@ -440,14 +542,30 @@ def _cmd_segment(args):
         outdir = _prepare_outdir(args.outdir)
         stages = _stages_that_run(params) if args.stages else ()
         targets = _targets(outdir, stem, formats, stages)
+        _clean_stale(outdir, targets)
         _check_targets(targets, [args.input], args.force)
+        _start_compile_helper(params)
         seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_all(targets, mesh, seg, stats, status)
+        written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status)
     finally:
         status.close()
     seconds = time.perf_counter() - t0
-    print(_summary(args.input, seg, seconds, written, outdir))
+    _print(_summary(args.input, seg, seconds, written, outdir))
     return 0
+
+
+def _print(text):
+    """One line (escaped) on stdout; a closed stdout or a broken pipe is not an error."""
+    from .terminal import escape, write_line
+
+    write_line(sys.stdout, escape(text))
+
+
+def _print_block(lines):
+    """Lines on stdout, each escaped on its own."""
+    from .terminal import escape, write_line
+
+    write_line(sys.stdout, "\n".join(escape(line) for line in lines))
 
 
 def _segment_mesh(mesh, params, status):
@@ -472,8 +590,10 @@ def _segment_mesh(mesh, params, status):
 
 
 def _input_stats(mesh, stats):
+    from .output_set import name_fields
+
     out = {
-        "path": mesh.path,
+        **name_fields("path", mesh.path),
         "stored_vertices": mesh.n_stored_vertices,
         "welded": mesh.n_welded,
         "unreferenced_vertices": mesh.n_unreferenced,
@@ -482,6 +602,12 @@ def _input_stats(mesh, stats):
     }
     out.update(stats)
     return out
+
+
+def _start_compile_helper(params):
+    from .pipeline import _start_compile_helper as start
+
+    start(params["region_angle"], params["trim_angle"], extra=("statistics",))
 
 
 def _stages_that_run(params):
@@ -552,15 +678,36 @@ def _check_targets(targets, inputs, force):
         )
 
 
-def _write_all(targets, mesh, seg, stats, status):
-    from .export import write_segmentation
+def _clean_stale(outdir, targets):
+    from .output_set import clean_stale
 
-    written = []
-    for path, stage in targets:
-        status.set(f"writing {path}")
-        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats)
-        written.append(path)
-    return written
+    clean_stale(outdir, [p for p, _ in targets])
+
+
+def _write_set(outdir, targets, vertices, faces, seg, stats, status):
+    """Write `targets` as one set (`meshseg.output_set`): the report last, with its siblings' hashes."""
+    from .export import _suffix, write_segmentation
+    from .output_set import OutputError, OutputSet
+
+    out = OutputSet(outdir)
+    ordered = [t for t in targets if _suffix(t[0]) != ".json"] + [t for t in targets if _suffix(t[0]) == ".json"]
+    try:
+        for path, stage in ordered:
+            status.set(f"writing {path}")
+            suffix = _suffix(path)
+            tmp = out.temporary(path, suffix)
+            extra = {"outputs": out.manifest()} if suffix == ".json" else {}
+            try:
+                write_segmentation(tmp, vertices, faces, seg, stage=stage, mesh_stats=stats, **extra)
+            except OutputError:
+                raise
+            except OSError as exc:
+                raise OutputError(path, exc) from None
+        out.commit()
+    except BaseException:
+        out.abort()
+        raise
+    return [p for p, _ in targets]
 
 
 def _summary(label, seg, seconds, written, outdir):
@@ -587,7 +734,7 @@ def _cmd_info(args):
     mesh = read_mesh(args.input)
     stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces))
     if args.json:
-        print(json.dumps(_json_safe(stats), indent=1))
+        _print_block(json.dumps(_json_safe(stats), indent=1).split("\n"))
         return 0
     s = stats
     yes = lambda b: "yes" if b else "no"  # noqa: E731
@@ -612,7 +759,7 @@ def _cmd_info(args):
         ("surface area", f"{s['surface_area']:.6g}"),
     ]
     width = max(len(k) for k, _ in rows)
-    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    _print_block(f"{k:<{width}}  {v}" for k, v in rows)
     return 0
 
 
@@ -655,7 +802,9 @@ def _cmd_demo(args):
         targets = {
             key: _targets(outdir, key, DEFAULT_FORMATS, stages) for key, *_ in models
         }
+        _clean_stale(outdir, [t for ts in targets.values() for t in ts])
         _check_targets([t for ts in targets.values() for t in ts], [], args.force)
+        _start_compile_helper(params)
         rows, written = [], []
         for key, title, vv, ff, mesh in models:
             status.set(f"segmenting {title}: {ff.shape[0]:,} triangles")
@@ -667,19 +816,16 @@ def _cmd_demo(args):
                 stats = _input_stats(mesh, stats)
             else:
                 stats = {"path": None, "generator": "meshseg.demo.noisy_icosahedron()", **stats}
-            for path, stage in targets[key]:
-                status.set(f"writing {path}")
-                from .export import write_segmentation
-
-                write_segmentation(path, vv, ff, seg, stage=stage, mesh_stats=stats)
-                written.append(path)
+            written += _write_set(outdir, targets[key], vv, ff, seg, stats, status)
             rows.append((title, ff.shape[0], seg, sum(seg.stage_seconds.values())))
     finally:
         status.close()
-    print(_demo_table(rows, demo.PAPER_ICOSAHEDRON_COUNTS))
-    print("(seconds: all three stages; the first run after installing also compiles the kernels, once)")
-    print()
-    print(
+    _print_block([
+        *_demo_table(rows, demo.PAPER_ICOSAHEDRON_COUNTS).split("\n"),
+        "(seconds: all three stages; the first run after installing also compiles the kernels, once)",
+        "",
+    ])
+    _print(
         f"demo: segmented {len(rows)} models in {time.perf_counter() - t0:.2f} s; "
         f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
         "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
@@ -737,7 +883,7 @@ def _cmd_evaluate(args):
             raise CommandError(f"{path}: labels must be >= 0, got {int(lab.min())}")
     scores = evaluate(mesh.vertices, mesh.faces, labels, truths)
     if args.json:
-        print(json.dumps(_json_safe(scores), indent=1))
+        _print_block(json.dumps(_json_safe(scores), indent=1).split("\n"))
         return 0
     rows = [("measure", "value")]
     for key, title in _MEASURES:
@@ -754,6 +900,8 @@ def _cmd_evaluate(args):
         rows.append((title, f"{scores[key]:.4g}"))
         rows.append(("  of the ground truth", f"{scores[key + '_ground_truth']:.4g} (mean)"))
     width = max(len(r[0]) for r in rows)
-    print(f"{args.labels} against {len(truths)} ground truth(s), {mesh.n_faces:,} triangles")
-    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    _print_block([
+        f"{args.labels} against {len(truths)} ground truth(s), {mesh.n_faces:,} triangles",
+        *(f"{k:<{width}}  {v}" for k, v in rows),
+    ])
     return 0

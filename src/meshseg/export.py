@@ -164,7 +164,7 @@ def _suffix(path):
 # dispatch
 
 
-def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None):
+def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None, outputs=None):
     """Write a segmentation to `path`, in the format its suffix names.
 
     Parameters
@@ -182,6 +182,9 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     mesh_stats : dict, optional
         Input statistics for the ``.json`` report
         (`meshseg.stats.mesh_statistics`, plus anything else to record).
+    outputs : list of dict, optional
+        For the ``.json`` report: the sibling files of the set
+        (`meshseg.output_set.OutputSet.manifest`).
 
     Raises
     ------
@@ -228,7 +231,7 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     elif suffix == ".glb":
         write_glb(path, vertices, faces, labels, region_pairs=pairs)
     elif suffix == ".json":
-        write_json(path, segmentation, mesh_stats=mesh_stats)
+        write_json(path, segmentation, mesh_stats=mesh_stats, outputs=outputs)
     elif suffix == ".npz":
         write_npz(path, segmentation)
     else:
@@ -475,7 +478,7 @@ def write_edges(path, vertices, network):
         fh.write(rec.tobytes())
 
 
-def write_json(path, segmentation, *, mesh_stats=None):
+def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
     """Write a JSON report of a segmentation (valid JSON: NaN becomes null).
 
     Parameters
@@ -485,6 +488,10 @@ def write_json(path, segmentation, *, mesh_stats=None):
     mesh_stats : dict, optional
         Stored as ``"input"``, for example `meshseg.stats.mesh_statistics`
         plus the file's welding counts.
+    outputs : list of dict, optional
+        Stored as ``"outputs"``: the files written with this report, each
+        ``{"file", "bytes", "sha256"}`` (`meshseg.output_set`), so that a
+        reader can check that the set is complete (`verify_set`).
 
     Notes
     -----
@@ -547,6 +554,8 @@ def write_json(path, segmentation, *, mesh_stats=None):
         "seconds": float(sum(seg.stage_seconds.values())),
         "regions": regions,
     }
+    if outputs is not None:
+        report["outputs"] = list(outputs)
     with atomic_write(path, text=True) as fh:
         # streamed: a value json cannot encode fails midway, after part of
         # the file went out, which the temporary name keeps invisible

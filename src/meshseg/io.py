@@ -63,7 +63,7 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from .geometry import bounding_box
 

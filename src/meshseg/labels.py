@@ -10,7 +10,7 @@ computed.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import index_pairs
 

@@ -32,7 +32,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from meshseg._validate import check_labels, check_mesh
 from meshseg.adjacency import build_topology

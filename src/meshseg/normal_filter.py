@@ -80,7 +80,7 @@ import math
 import numbers
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import build_topology

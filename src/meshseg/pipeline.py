@@ -19,7 +19,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import Topology, build_topology
@@ -282,6 +282,7 @@ def segment(
     if progress is not None and not callable(progress):
         raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
     report = progress if progress is not None else _silent
+    _start_compile_helper(region_angle, trim_angle)
     stage_labels = {}
     seconds = {}
 
@@ -327,6 +328,18 @@ def segment(
 
 def _silent(stage, seconds):
     return None
+
+
+def _start_compile_helper(region_angle, trim_angle, extra=()):
+    """With a cold kernel cache, compile the later stages in a second process (`meshseg._warmup`)."""
+    from ._warmup import start
+
+    groups = {"common", "triangle_merging", *extra}
+    if region_angle is not None:
+        groups.add("region_merging")
+    if trim_angle is not None:
+        groups.add("boundary_trimming")
+    start(groups)
 
 
 def _trim(ctx, labels, trim_angle, trim_order):

@@ -72,7 +72,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import index_pairs
 from .labels import relabel_first_appearance

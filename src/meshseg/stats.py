@@ -9,7 +9,7 @@ the same.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import check_mesh
 from .adjacency import build_topology

@@ -73,7 +73,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._prefetch import prefetch as _prefetch
 from ._validate import check_angle, check_bool, check_mesh, index_pairs

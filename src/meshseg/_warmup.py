@@ -1,0 +1,164 @@
+"""The first run: a second process compiles the later stages' kernels meanwhile.
+
+With an empty kernel cache, `meshseg.segment` spends most of its first
+call compiling, one kernel after the other, on one core. When the cache
+does not yet hold the last kernel a run needs, `start` launches one
+helper process (``python -m meshseg._warmup``) that compiles the kernels
+of `KERNELS` that the run will need, **from the end of the pipeline
+backwards**, into the same file cache (numba's cache is file based and
+safe between processes), while the calling process compiles from the
+front. When the caller reaches a kernel the helper has finished, it loads
+it from the cache; the helper stops at the first kernel it finds already
+cached (the two met), when its parent is gone, or when its list is done.
+The kernels and the results are exactly those of a run without the
+helper: the helper compiles the very signatures the run uses (a test
+checks `KERNELS` against the signatures a run compiles).
+
+The helper is not started when the cache is warm, when no cache can be
+written (`meshseg._jit.cache_available`), when ``MESHSEG_COMPILE_HELPER=0``
+is set in the environment, or when the machine has a single CPU.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+import threading
+
+__all__ = ["KERNELS", "start", "compile_backwards"]
+
+# (group, module, kernel, argument types) of every kernel a run calls from
+# Python, in the order the pipeline calls them. Groups: "common" (always),
+# the three stages, "statistics" (`meshseg.stats.mesh_statistics`, the
+# command line's report).
+KERNELS = (
+    ("common", "geometry", "_face_geometry", "float64[:, ::1], int64[:, ::1], float64"),
+    ("common", "adjacency", "_topology_arrays", "int64[:, ::1], int64"),
+    ("triangle_merging", "triangle_merging", "_candidates", "float64[:, ::1], bool[::1], int32[:, ::1], float64, boolean"),
+    ("triangle_merging", "triangle_merging", "_order_keys", "float64[::1]"),
+    ("triangle_merging", "triangle_merging", "_sorted_pairs", "int32[:, ::1], uint64[::1], int64, int64, float64[::1]"),
+    ("triangle_merging", "triangle_merging", "_init_records", "float64[:, ::1], int32[::1], int32[::1], float64[:, :], int32[:, :]"),
+    ("triangle_merging", "triangle_merging", "_lsc_kernel", "float64[:, ::1], int32[:, ::1], float64, float64, boolean, boolean, int64, int64, boolean, int32[::1], int32[::1], float64[:, :], int32[:, :], float64[:, ::1], int64"),
+    ("common", "labels", "_relabel_dense", "int64[::1], int64"),
+    ("region_merging", "region_merging", "_region_pairs", "int64, int64[::1], int32[:, ::1]"),
+    ("region_merging", "region_merging", "_greedy", "int64, int64[::1], float64[:, ::1], float64[::1], float64[::1], int64[:, ::1], boolean, float64, float64, boolean"),
+    ("region_merging", "region_merging", "_replay_labels", "int64, int64[:, ::1], int64[::1]"),
+    ("boundary_trimming", "boundary_trimming", "_compact_kernel", "int64[::1], int64"),
+    ("boundary_trimming", "boundary_trimming", "_prepare", "float64[:, ::1], int32[:, ::1], int32[::1], int32[::1]"),
+    ("boundary_trimming", "boundary_trimming", "_corner_sums", "float64[:, ::1], int64[:, ::1]"),
+    ("boundary_trimming", "boundary_trimming", "_classify", "int64[::1], int32[:, ::1], int32[::1], int32[::1], int32[::1], int32[::1], int64[::1], boolean, bool[::1], bool[::1], int64[::1], bool[::1], bool[::1], bool[::1], int64[::1], int64[::1]"),
+    ("boundary_trimming", "boundary_trimming", "_trace_chains", "int32[:, ::1], int32[::1], int32[::1], int64[::1], bool[::1], int64[::1], bool[::1], int64[::1], int32[::1], int32[::1], int64[::1], int64, bool[::1]"),
+    ("boundary_trimming", "boundary_trimming", "_extract", "float64[:, ::1], int64[::1], int64[::1], bool[::1], bool[::1], int64[::1], int64[:, ::1], float64"),
+    ("boundary_trimming", "boundary_trimming", "_chain_preds", "int64[::1], int64[::1], bool[::1], int64[:, :, ::1]"),
+    ("boundary_trimming", "boundary_trimming", "_group_faces", "int64[::1], int64"),
+    ("boundary_trimming", "boundary_trimming", "_face_states", "int64[::1], float64[:, ::1], int32[:, ::1], int32[::1], int32[::1], float64[:, ::1], bool[::1], float64"),
+    ("boundary_trimming", "boundary_trimming", "_noise_kernel", "int64[::1], int8[::1], int64"),
+    ("boundary_trimming", "boundary_trimming", "_region_normals_kernel", "int64[::1], float64[:, ::1], float64[::1], int64"),
+    ("boundary_trimming", "boundary_trimming", "_trim_pass", "int8[::1], float64[:, ::1], float64[:, ::1], int64[:, ::1], int64[::1], int32[:, ::1], int32[::1], int32[::1], int64[::1], int32[::1], int32[::1], float64[::1], int32[:, ::1], int64[::1], int64[::1], int64[::1], int64[:, ::1], bool[::1], bool[::1], int64[:, :, ::1], int64[::1], int64[::1], bool[::1], bool[::1], int64[::1], int64[::1], int64, float64, bool[::1], int64[::1], int32[::1], int32[::1], int32[::1], int64[::1], int64[::1], int64[::1], int64[::1], int64[::1], int64[::1], int32[::1], int32[::1], int64[::1], int64[::1], float64[::1], int64[:, ::1], float64[::1], int64[::1], int32[:, :, ::1], int32[:, ::1], int32[::1], int64[::1], int64[::1], bool[::1], int64[:, ::1], bool[::1], int64[::1], int32[:, :, ::1]"),
+    ("boundary_trimming", "boundary_trimming", "_stale_regions", "bool[::1], int32[::1], int32[::1], int64[::1], int64"),
+    ("boundary_trimming", "boundary_trimming", "_refresh_states", "bool[::1], int32[::1], int32[::1], int8[::1], int64[::1], float64[:, ::1], int32[:, ::1], int32[::1], int32[::1], float64[:, ::1], bool[::1], float64"),
+    ("boundary_trimming", "boundary_trimming", "_candidate_edges", "int64[::1], bool[::1], int64[::1], int32[::1], int64"),
+    ("boundary_trimming", "boundary_trimming", "_update_region_stats", "bool[::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], int8[::1], int8[::1], float64[:, ::1]"),
+    ("common", "labels", "_split_kernel", "int64[::1], int32[:, ::1]"),
+    ("common", "pipeline", "_oriented_statistics", "float64[:, ::1], float64[::1], bool[::1], int64[::1], int64"),
+    ("statistics", "stats", "_summary", "float64[:, ::1], int64[:, ::1], int32[:, ::1], int32[::1], int32[:, ::1], int32[::1], int32[::1], int32[:, ::1]"),
+)
+
+_started = {"done": False}
+_lock = threading.Lock()
+
+
+def _dispatcher(module, name):
+    try:
+        mod = importlib.import_module(f"meshseg.{module}")
+    except ImportError:
+        return None
+    return getattr(mod, name, None)
+
+
+def _is_cached(dispatcher, signature):
+    """Whether numba's file cache holds `dispatcher` for `signature` (no loading)."""
+    from numba.core import sigutils
+
+    try:
+        args, _ = sigutils.normalize_signature(signature)
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()
+        key = cache._index_key(args, dispatcher.targetctx.codegen())
+        return key in index
+    except Exception:  # numba internals moved: assume cold, the helper then checks itself
+        return False
+
+
+def start(groups):
+    """Launch the helper for `groups` (see `KERNELS`) once per process, when useful."""
+    with _lock:
+        if _started["done"]:
+            return None
+        _started["done"] = True
+    if os.environ.get("MESHSEG_COMPILE_HELPER", "1") == "0" or (os.cpu_count() or 1) < 2:
+        return None
+    from ._jit import cache_available
+
+    if not cache_available():
+        return None
+    wanted = [k for k in KERNELS if k[0] in groups]
+    last = next((k for k in reversed(wanted) if _dispatcher(k[1], k[2]) is not None), None)
+    if last is None or _is_cached(_dispatcher(last[1], last[2]), last[3]):
+        return None
+    cmd = [sys.executable, "-m", "meshseg._warmup", str(os.getpid()), ",".join(sorted(set(groups)))]
+    try:
+        proc = subprocess.Popen(
+            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            close_fds=True, start_new_session=True,
+        )
+    except OSError:
+        return None
+    _started["proc"] = proc
+    # reaped by a thread, so that it never lingers as a zombie
+    threading.Thread(target=proc.wait, daemon=True).start()
+    return proc
+
+
+def compile_backwards(groups, parent=None):
+    """Compile the kernels of `groups` from the last backwards; stop where cached."""
+    done = []
+    for group, module, name, signature in reversed(KERNELS):
+        if group not in groups:
+            continue
+        if parent is not None and os.getppid() != parent:
+            break
+        dispatcher = _dispatcher(module, name)
+        if dispatcher is None:
+            continue
+        if _is_cached(dispatcher, signature):
+            break
+        try:
+            dispatcher.compile(signature)
+        except Exception:  # a stale entry: the caller compiles what it needs itself
+            continue
+        done.append(name)
+    return done
+
+
+def _main(argv):
+    parent = int(argv[0])
+    groups = set(argv[1].split(","))
+    import warnings
+
+    warnings.simplefilter("ignore")
+    done = compile_backwards(groups, parent)
+    report = os.environ.get("MESHSEG_COMPILE_HELPER_REPORT")
+    if report:  # benchmarks/bench_cold_start.py: what the helper compiled, in CPU seconds
+        import json
+        import time
+
+        with open(report, "w", encoding="utf-8") as fh:
+            json.dump({"compiled": done, "cpu": time.process_time()}, fh)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))
