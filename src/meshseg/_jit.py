@@ -17,11 +17,13 @@ kept in numba's file cache (``__pycache__`` beside the module, or
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import warnings
 
 import numba
 from numba.core import event as _numba_event
+from numba.core import sigutils
 from numba.core import types as _types
 
 __all__ = ["MeshsegWarning", "njit", "COLD_START_SECONDS"]
@@ -61,7 +63,74 @@ def _decorate(func, args, kwargs):
         kwargs = dict(kwargs, cache=False)
         dispatcher = numba.njit(*args, **kwargs)(func)
     _compile_once_per_type(dispatcher)
+    if kwargs.get("cache"):
+        _compile_under_lock(dispatcher)
     return dispatcher
+
+
+_held = {}  # lock path -> depth, in this process (the locks are re-entrant here)
+
+
+def lock_path(dispatcher):
+    """The lock file that serialises compiling `dispatcher` between processes."""
+    cache = dispatcher._cache
+    return os.path.join(cache._cache_path, f"{dispatcher.py_func.__qualname__}.compile-lock")
+
+
+def _compile_under_lock(dispatcher):
+    """One process at a time compiles a kernel; the other then loads it from the cache.
+
+    On the first run, `meshseg._warmup` compiles the later stages in a
+    second process. Compiling a kernel holds an advisory lock
+    (``fcntl.flock``) on a file beside its cache entry, so a process that
+    needs a kernel the other one is compiling waits for it and then loads
+    it instead of compiling it a second time. Kernels call kernels only
+    downwards (no recursion), and a process takes the locks of a caller
+    before its callees', so two processes cannot wait for each other.
+    Where locks are not available the kernel compiles without one.
+    """
+    try:
+        import fcntl
+
+        path = lock_path(dispatcher)
+    except Exception:  # no fcntl, or numba's cache internals moved
+        return
+    original = dispatcher.compile
+
+    def compile(sig):
+        if path in _held or tuple(sigutils.normalize_signature(sig)[0]) in dispatcher.overloads:
+            _held[path] = _held.get(path, 0) + 1
+            try:
+                return original(sig)
+            finally:
+                _release_depth(path)
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            return original(sig)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            except OSError:
+                pass
+            _held[path] = 1
+            try:
+                return original(sig)
+            finally:
+                _held.pop(path, None)
+        finally:
+            os.close(fd)  # releases the lock
+
+    dispatcher.compile = compile
+
+
+def _release_depth(path):
+    depth = _held.get(path, 0) - 1
+    if depth <= 0:
+        _held.pop(path, None)
+    else:
+        _held[path] = depth
 
 
 def _compile_once_per_type(dispatcher):

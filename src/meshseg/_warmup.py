@@ -4,12 +4,16 @@ With an empty kernel cache, `meshseg.segment` spends most of its first
 call compiling, one kernel after the other, on one core. When the cache
 does not yet hold the last kernel a run needs, `start` launches one
 helper process (``python -m meshseg._warmup``) that compiles the kernels
-of `KERNELS` that the run will need, **from the end of the pipeline
-backwards**, into the same file cache (numba's cache is file based and
+of `KERNELS` that the run will need into the same file cache: stage 2
+first (the caller reaches it only after the topology and stage 1), then
+**from the end of the pipeline backwards** (numba's cache is file based and
 safe between processes), while the calling process compiles from the
 front. When the caller reaches a kernel the helper has finished, it loads
-it from the cache; the helper stops at the first kernel it finds already
-cached (the two met), when its parent is gone, or when its list is done.
+it from the cache, and when it needs a kernel the helper is compiling at
+that moment it waits for it (`meshseg._jit` serialises compiling a kernel
+between processes with a file lock); the helper stops at the first kernel
+it finds cached or being compiled (the two met), when its parent is gone,
+or when its list is done.
 The kernels and the results are exactly those of a run without the
 helper: the helper compiles the very signatures the run uses (a test
 checks `KERNELS` against the signatures a run compiles).
@@ -78,18 +82,43 @@ def _dispatcher(module, name):
     return getattr(mod, name, None)
 
 
-def _is_cached(dispatcher, signature):
-    """Whether numba's file cache holds `dispatcher` for `signature` (no loading)."""
+def argument_types(signature):
+    """The tuple of numba types a `KERNELS` signature string names."""
     from numba.core import sigutils
 
+    args, _ = sigutils.normalize_signature(f"({signature},)")
+    return tuple(args)
+
+
+def _is_cached(dispatcher, signature):
+    """Whether numba's file cache holds `dispatcher` for `signature` (no loading)."""
     try:
-        args, _ = sigutils.normalize_signature(signature)
+        args = argument_types(signature)
         cache = dispatcher._cache
         index = cache._cache_file._load_index()
         key = cache._index_key(args, dispatcher.targetctx.codegen())
         return key in index
     except Exception:  # numba internals moved: assume cold, the helper then checks itself
         return False
+
+
+def _busy(dispatcher):
+    """Whether another process holds the compile lock of `dispatcher` now."""
+    try:
+        import fcntl
+
+        from ._jit import lock_path
+
+        fd = os.open(lock_path(dispatcher), os.O_RDWR | os.O_CREAT, 0o666)
+    except Exception:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+    return False
 
 
 def start(groups):
@@ -122,10 +151,21 @@ def start(groups):
     return proc
 
 
+#: The helper's head start: stage 2, which the caller reaches only after
+#: the topology and stage 1; then the rest from the end backwards.
+HEAD_START = ("region_merging",)
+
+
 def compile_backwards(groups, parent=None):
-    """Compile the kernels of `groups` from the last backwards; stop where cached."""
+    """Compile the kernels of `groups`: `HEAD_START` first, then the rest from the last backwards.
+
+    A head-start kernel that is cached or being compiled is skipped; in the
+    backward part the first such kernel ends the work (the caller got there).
+    """
+    head = [k for k in KERNELS if k[0] in HEAD_START]
+    tail = [k for k in reversed(KERNELS) if k[0] not in HEAD_START]
     done = []
-    for group, module, name, signature in reversed(KERNELS):
+    for i, (group, module, name, signature) in enumerate(head + tail):
         if group not in groups:
             continue
         if parent is not None and os.getppid() != parent:
@@ -133,10 +173,12 @@ def compile_backwards(groups, parent=None):
         dispatcher = _dispatcher(module, name)
         if dispatcher is None:
             continue
-        if _is_cached(dispatcher, signature):
-            break
+        if _is_cached(dispatcher, signature) or _busy(dispatcher):
+            if i < len(head):
+                continue
+            break  # the calling process got here first
         try:
-            dispatcher.compile(signature)
+            dispatcher.compile(argument_types(signature))
         except Exception:  # a stale entry: the caller compiles what it needs itself
             continue
         done.append(name)

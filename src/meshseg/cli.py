@@ -263,6 +263,7 @@ def run():
     from .terminal import open_missing_std_streams
 
     open_missing_std_streams()
+    _exit_on_interrupt()
     code = main()
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -270,6 +271,34 @@ def run():
         except (OSError, ValueError, AttributeError):  # closed or broken: nothing to lose
             pass
     os._exit(code)
+
+
+def _exit_on_interrupt():
+    """Ctrl-C ends the command at once, quietly, with status 130.
+
+    Python raises KeyboardInterrupt wherever the main thread happens to be:
+    inside numba's compiler (which may swallow it), or on the return of a
+    compiled kernel (where it surfaces as a SystemError). The command
+    instead handles SIGINT itself: it leaves the output directory as it
+    was (`meshseg.output_set.abandon_all`) and exits. A kernel that is
+    running finishes first; nothing runs Python code before it returns.
+    Left alone when SIGINT is ignored (a background job).
+    """
+    import signal
+
+    def on_interrupt(signum, frame):
+        try:
+            from .output_set import abandon_all
+
+            abandon_all()
+        finally:
+            os._exit(130)
+
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, on_interrupt)
+    except (ValueError, OSError):  # not the main thread
+        pass
 
 
 class _HideScipyLinalg:

@@ -33,7 +33,7 @@ import os
 import re
 import secrets
 
-__all__ = ["OutputSet", "OutputError", "clean_stale", "verify_set", "name_fields"]
+__all__ = ["OutputSet", "OutputError", "abandon_all", "clean_stale", "verify_set", "name_fields"]
 
 _PREFIX = ".meshseg-"
 _OWN = re.compile(r"^\.?\.meshseg-(\d+)-([0-9a-f]{6})(?:-\d+|)[.]")
@@ -106,6 +106,22 @@ def _sha256(path):
     return size, h.hexdigest()
 
 
+_ACTIVE = []  # sets being written in this process (for `abandon_all`)
+
+
+def abandon_all():
+    """Leave the file system clean now (from a signal handler, before ``os._exit``).
+
+    A set not yet committing loses its temporary files (the old set stays);
+    a set that is renaming finishes its renames from its journal.
+    """
+    for out in list(_ACTIVE):
+        if out._journal is not None and os.path.exists(out._journal):
+            _roll_forward(out.directory, out._journal)
+        else:
+            out.abort()
+
+
 class OutputSet:
     """Temporary names for a set of targets in one directory, renamed together.
 
@@ -123,6 +139,8 @@ class OutputSet:
         self.directory = os.fspath(directory)
         self.token = f"{os.getpid()}-{secrets.token_hex(3)}"
         self._pairs = []  # (temporary, target)
+        self._journal = None
+        _ACTIVE.append(self)
 
     def temporary(self, target, suffix=None):
         """The temporary name to write `target` under (same suffix)."""
@@ -149,6 +167,7 @@ class OutputSet:
     def commit(self):
         """Rename every temporary file onto its target, in order, via a journal."""
         journal = os.path.join(self.directory, f"{_PREFIX}{self.token}.commit")
+        self._journal = journal
         pairs = [(os.path.basename(t), os.fsencode(os.path.basename(g)).hex()) for t, g in self._pairs]
         try:
             with open(journal, "w", encoding="ascii") as fh:
@@ -167,12 +186,30 @@ class OutputSet:
         _fsync_dir(self.directory)
         self._unlink(journal)
         self._pairs = []
+        self._journal = None
+        self._forget()
 
     def abort(self):
         """Remove the temporary files written so far (the old set stays)."""
         for tmp, _ in self._pairs:
             self._unlink(tmp)
+            # and what `meshseg.io.atomic_write` had open for it
+            prefix = f".{os.path.basename(tmp)}."
+            try:
+                for name in os.listdir(self.directory):
+                    if name.startswith(prefix) and name.endswith(".tmp"):
+                        self._unlink(os.path.join(self.directory, name))
+            except OSError:
+                pass
         self._pairs = []
+        if self._journal is not None:
+            self._unlink(self._journal)
+            self._journal = None
+        self._forget()
+
+    def _forget(self):
+        if self in _ACTIVE:
+            _ACTIVE.remove(self)
 
     @staticmethod
     def _unlink(path):
