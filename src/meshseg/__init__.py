@@ -16,6 +16,7 @@ from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_la
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
+from .surfaces import Surfaces, fit_surfaces
 
 try:
     __version__ = version("meshseg")
@@ -28,8 +29,10 @@ __all__ = [
     "RegionHierarchy",
     "STAGES",
     "Segmentation",
+    "Surfaces",
     "__version__",
     "filter_normals",
+    "fit_surfaces",
     "read_labels",
     "read_mesh",
     "segment",

@@ -131,6 +131,19 @@ class Segmentation:
             topology=ctx.topology,
         )
 
+    @cached_property
+    def surfaces(self):
+        """The primitive surface of every final region (`meshseg.fit_surfaces`).
+
+        A `meshseg.surfaces.Surfaces`: kind, parameters and fit of each
+        region. Computed on first access.
+        """
+        from .surfaces import SurfaceMesh, fit_surfaces
+
+        ctx = self._context
+        mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+        return fit_surfaces(ctx.vertices, ctx.faces, self.labels, _mesh=mesh)
+
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
         return np.flatnonzero(self.labels == region)

@@ -1,0 +1,435 @@
+"""Least-squares fits of one primitive surface to one set of points.
+
+Every fit takes the points `p` (n, 3), their weights `w` (n,) (the area each
+point stands for) and their unit normals `nrm` (n, 3), and returns the
+parameters as a dict (see `meshseg.surfaces.Surfaces.parameters`). The fits
+work in a frame centred on the weighted centroid and scaled by the weighted
+RMS radius of the points, so their tolerances are scale-free:
+
+* plane: weighted principal component analysis (the exact total least
+  squares plane), then iteratively reweighted (Huber) passes;
+* sphere: the algebraic fit ``|p|^2 = 2 c.p + d`` (linear), then
+  Gauss-Newton on the geometric distance ``|p - c| - r``;
+* cylinder: the axis is the direction most orthogonal to the normals (the
+  smallest eigenvector of their scatter), the axis point the least-squares
+  meeting point of the normal lines projected onto the plane across the
+  axis, the radius their mean distance; then Gauss-Newton on
+  ``|(p - c) x a| - r`` over axis, point and radius;
+* cone and torus (surfaces of revolution): the axis is the line that meets
+  every normal line best (a linear line complex: the smallest eigenvector of
+  a 6x6 Plücker form, Pottmann & Randrup 1998); the profile in the
+  (distance from axis, height) half-plane is then a line (cone) or a circle
+  (torus), fitted in 2-D; then Levenberg-Marquardt over all parameters.
+
+Gauss-Newton steps are iteratively reweighted with Huber's weights (k =
+1.345) at the scale ``max(1.4826 MAD, scale_floor)``, so that a few stray
+points (a vertex of the next patch) do not pull the fit. Everything is
+deterministic: no sampling.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["KINDS", "N_PARAMETERS", "fit", "distances", "surface_normals", "principal_curvature"]
+
+KINDS = ("plane", "cylinder", "sphere", "cone", "torus")
+N_PARAMETERS = {"plane": 3, "sphere": 4, "cylinder": 5, "cone": 6, "torus": 7}
+HUBER_K = 1.345
+_ITER = 8
+
+
+# ----------------------------------------------------------------------------
+# geometry of each kind: signed distance and unit normal
+
+
+def _radial(q, axis):
+    h = q @ axis
+    rv = q - h[:, None] * axis
+    rho = np.sqrt(np.einsum("ij,ij->i", rv, rv))
+    return h, rv, rho
+
+
+def distances(kind, par, p):
+    """Signed distance of points `p` (n, 3) to the surface `par` of `kind`."""
+    if kind == "plane":
+        return p @ par["normal"] - par["offset"]
+    if kind == "sphere":
+        return np.linalg.norm(p - par["center"], axis=1) - par["radius"]
+    if kind == "cylinder":
+        _, _, rho = _radial(p - par["point"], par["axis"])
+        return rho - par["radius"]
+    if kind == "cone":
+        a = par["half_angle"]
+        h, _, rho = _radial(p - par["apex"], par["axis"])
+        # distance to the nappe around +axis (exact on that side of the apex)
+        return rho * math.cos(a) - h * math.sin(a)
+    if kind == "torus":
+        h, _, rho = _radial(p - par["center"], par["axis"])
+        return np.hypot(rho - par["major_radius"], h) - par["minor_radius"]
+    raise ValueError(f"unknown surface kind {kind!r}")
+
+
+def surface_normals(kind, par, p):
+    """Unit normals of the surface at the points nearest to `p` (n, 3)."""
+    n = p.shape[0]
+    if kind == "plane":
+        return np.broadcast_to(par["normal"], (n, 3)).copy()
+    if kind == "sphere":
+        return _unit(p - par["center"])
+    if kind == "cylinder":
+        _, rv, _ = _radial(p - par["point"], par["axis"])
+        return _unit(rv)
+    if kind == "cone":
+        a = par["half_angle"]
+        _, rv, _ = _radial(p - par["apex"], par["axis"])
+        return _unit(math.cos(a) * _unit(rv) - math.sin(a) * par["axis"])
+    if kind == "torus":
+        h, rv, rho = _radial(p - par["center"], par["axis"])
+        e = _unit(rv)
+        return _unit((rho - par["major_radius"])[:, None] * e + h[:, None] * par["axis"])
+    raise ValueError(f"unknown surface kind {kind!r}")
+
+
+def principal_curvature(kind, par, p):
+    """Largest absolute principal curvature of the surface near `p` (an upper
+    bound over the points), for the tessellation allowance."""
+    if kind == "plane":
+        return 0.0
+    if kind in ("sphere", "cylinder"):
+        return 1.0 / par["radius"]
+    if kind == "cone":
+        _, _, rho = _radial(p - par["apex"], par["axis"])
+        rmin = float(rho.min()) if rho.size else 0.0
+        return math.cos(par["half_angle"]) / max(rmin, 1e-300)
+    if kind == "torus":
+        return 1.0 / par["minor_radius"]
+    raise ValueError(f"unknown surface kind {kind!r}")
+
+
+def _unit(x):
+    length = np.linalg.norm(x, axis=-1, keepdims=True)
+    return x / np.where(length > 0, length, 1.0)
+
+
+def _perp_basis(a):
+    a = a / np.linalg.norm(a)
+    t = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(a, t)
+    u /= np.linalg.norm(u)
+    return u, np.cross(a, u)
+
+
+def _canonical_axis(a):
+    """The sign of an axis with its largest component positive (deterministic)."""
+    a = a / np.linalg.norm(a)
+    return -a if a[np.argmax(np.abs(a))] < 0 else a
+
+
+# ----------------------------------------------------------------------------
+# robust weights
+
+
+def _huber(r, w, floor):
+    s = 1.4826 * float(np.median(np.abs(r))) if r.size else 0.0
+    s = max(s, floor)
+    t = np.abs(r) / (HUBER_K * s)
+    return w * np.where(t > 1.0, 1.0 / np.maximum(t, 1e-300), 1.0)
+
+
+# ----------------------------------------------------------------------------
+# the fits (in the unit frame)
+
+
+def _fit_plane_unit(p, w, nrm, floor):
+    rw = w
+    for _ in range(3):
+        c = (rw @ p) / rw.sum()
+        q = p - c
+        cov = (q * rw[:, None]).T @ q
+        _, vecs = np.linalg.eigh(cov)
+        n = vecs[:, 0]
+        if (w @ nrm) @ n < 0:
+            n = -n
+        r = (p - c) @ n
+        rw = _huber(r, w, floor)
+    return {"normal": n, "offset": float(c @ n)}
+
+
+def _fit_sphere_unit(p, w, nrm, floor):
+    a = np.hstack([2.0 * p, np.ones((p.shape[0], 1))])
+    b = np.einsum("ij,ij->i", p, p)
+    sw = np.sqrt(w)
+    sol = np.linalg.lstsq(a * sw[:, None], b * sw, rcond=None)[0]
+    c = sol[:3]
+    r = math.sqrt(max(sol[3] + c @ c, 1e-300))
+    rw = w
+    for _ in range(_ITER):
+        d = p - c
+        dist = np.linalg.norm(d, axis=1)
+        res = dist - r
+        rw = _huber(res, w, floor)
+        jac = np.hstack([-d / np.maximum(dist, 1e-300)[:, None], -np.ones((p.shape[0], 1))])
+        step = _gn_step(jac, res, rw)
+        if step is None:
+            break
+        c = c + step[:3]
+        r = r + step[3]
+        if np.abs(step).max() < 1e-12:
+            break
+    return {"center": c, "radius": abs(float(r))}
+
+
+def _gn_step(jac, res, rw):
+    jw = jac * rw[:, None]
+    jtj = jw.T @ jac
+    jtr = jw.T @ res
+    try:
+        step = -np.linalg.solve(jtj + 1e-12 * np.trace(jtj) * np.eye(jtj.shape[0]), jtr)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(step)):
+        return None
+    return step
+
+
+def _axis_from_normals(w, nrm):
+    scatter = (nrm * w[:, None]).T @ nrm
+    _, vecs = np.linalg.eigh(scatter)
+    return vecs[:, 0]
+
+
+def _lines_meeting_point(p2, m2, w):
+    """Least-squares point closest to the 2-D lines through `p2` along `m2`."""
+    m2 = _unit(m2)
+    proj = np.eye(2)[None] - m2[:, :, None] * m2[:, None, :]
+    a = np.einsum("i,ijk->jk", w, proj)
+    b = np.einsum("i,ijk,ik->j", w, proj, p2)
+    try:
+        return np.linalg.solve(a + 1e-12 * np.trace(a) * np.eye(2), b)
+    except np.linalg.LinAlgError:
+        return (w @ p2) / w.sum()
+
+
+def _fit_cylinder_unit(p, w, nrm, floor):
+    a = _axis_from_normals(w, nrm)
+    u, v = _perp_basis(a)
+    p2 = np.stack([p @ u, p @ v], axis=1)
+    m2 = np.stack([nrm @ u, nrm @ v], axis=1)
+    c2 = _lines_meeting_point(p2, m2, w)
+    c = c2[0] * u + c2[1] * v
+    r = float(w @ np.linalg.norm(p2 - c2, axis=1) / w.sum())
+    for _ in range(_ITER):
+        u, v = _perp_basis(a)
+        q = p - c
+        h, rv, rho = _radial(q, a)
+        e = rv / np.maximum(rho, 1e-300)[:, None]
+        res = rho - r
+        rw = _huber(res, w, floor)
+        eu, ev = e @ u, e @ v
+        jac = np.stack([-h * eu, -h * ev, -eu, -ev, -np.ones_like(h)], axis=1)
+        step = _gn_step(jac, res, rw)
+        if step is None:
+            break
+        a = _unit(a + step[0] * u + step[1] * v)
+        c = c + step[2] * u + step[3] * v
+        r = r + step[4]
+        if np.abs(step).max() < 1e-12:
+            break
+    a = _canonical_axis(a)
+    c = c - (c @ a) * a  # the axis point nearest the frame's origin (the centroid)
+    return {"axis": a, "point": c, "radius": abs(float(r))}
+
+
+def _revolution_axis(p, w, nrm):
+    """Axis (direction, point) of the line meeting all normal lines best."""
+    m = np.cross(p, nrm)
+    l6 = np.hstack([nrm, m])  # line (n, p x n); axis (a, c x a) meets it iff a.m_i + n_i.(c x a) = 0
+    big = (l6 * w[:, None]).T @ l6
+    # rows: [n, m]; unknown x = (mbar, a) with l6 . (mbar, a) = n.mbar + m.a
+    aa = big[3:, 3:]
+    ab = big[3:, :3]
+    bb = big[:3, :3]
+    bb_inv = np.linalg.pinv(bb, rcond=1e-10)
+    schur = aa - ab @ bb_inv @ ab.T
+    _, vecs = np.linalg.eigh(0.5 * (schur + schur.T))
+    a = vecs[:, 0]
+    mbar = -bb_inv @ ab.T @ a
+    # mbar = c x a for the axis point c nearest the origin: c = a x mbar
+    c = np.cross(a, mbar)
+    return _unit(a), c
+
+
+def _lm(params, residual, w, floor, iters=_ITER * 2):
+    """Levenberg-Marquardt with forward-difference Jacobian and Huber weights."""
+    x = np.array(params, dtype=np.float64)
+    res = residual(x)
+    rw = _huber(res, w, floor)
+    cost = float(rw @ (res * res))
+    lam = 1e-3
+    for _ in range(iters):
+        jac = np.empty((res.shape[0], x.shape[0]))
+        for j in range(x.shape[0]):
+            dx = 1e-7 * max(1.0, abs(x[j]))
+            xj = x.copy()
+            xj[j] += dx
+            jac[:, j] = (residual(xj) - res) / dx
+        jw = jac * rw[:, None]
+        jtj = jw.T @ jac
+        jtr = jw.T @ res
+        improved = False
+        for _ in range(6):
+            try:
+                step = -np.linalg.solve(jtj + lam * np.diag(np.diag(jtj) + 1e-12), jtr)
+            except np.linalg.LinAlgError:
+                break
+            xn = x + step
+            rn = residual(xn)
+            if np.all(np.isfinite(rn)):
+                cn = float(rw @ (rn * rn))
+                if cn <= cost:
+                    x, res, cost = xn, rn, cn
+                    lam = max(lam / 10.0, 1e-12)
+                    improved = True
+                    break
+            lam *= 10.0
+        if not improved or np.abs(step).max() < 1e-12:
+            break
+        rw = _huber(res, w, floor)
+        cost = float(rw @ (res * res))
+    return x
+
+
+def _fit_cone_unit(p, w, nrm, floor):
+    a, c = _revolution_axis(p, w, nrm)
+    h, _, rho = _radial(p - c, a)
+    # profile: rho = r0 + h tan(alpha), a 2-D total least squares line
+    pts = np.stack([h, rho], axis=1)
+    mean = (w @ pts) / w.sum()
+    q = pts - mean
+    _, vecs = np.linalg.eigh((q * w[:, None]).T @ q)
+    d = vecs[:, 1]
+    if d[0] < 0:
+        d = -d
+    if abs(d[0]) < 1e-12:
+        return None
+    tan_a = d[1] / d[0]
+    c = c + mean[0] * a  # the axis point level with the centroid
+    r0 = mean[1]
+    u, v = _perp_basis(a)
+
+    def unpack(x):
+        ax = _unit(a + x[0] * u + x[1] * v)
+        pt = c + x[2] * u + x[3] * v
+        return ax, pt, x[4], x[5]
+
+    def residual(x):
+        ax, pt, r, t = unpack(x)
+        hh, _, rr = _radial(p - pt, ax)
+        return (rr - r - hh * t) / math.sqrt(1.0 + t * t)
+
+    x = _lm([0.0, 0.0, 0.0, 0.0, r0, tan_a], residual, w, floor)
+    ax, pt, r, t = unpack(x)
+    if t < 0:  # the apex is on the other side: flip the axis
+        ax, t = -ax, -t
+    # apex: where the radius r + h t reaches 0
+    apex = pt - (r / t) * ax if abs(t) > 1e-12 else pt - 1e12 * ax
+    return {"apex": apex, "axis": ax, "half_angle": float(math.atan(abs(t)))}
+
+
+def _fit_torus_unit(p, w, nrm, floor):
+    a, c = _revolution_axis(p, w, nrm)
+    h, _, rho = _radial(p - c, a)
+    # profile circle in (rho, h): Kasa fit
+    pts = np.stack([rho, h], axis=1)
+    aa = np.hstack([2.0 * pts, np.ones((pts.shape[0], 1))])
+    bb = np.einsum("ij,ij->i", pts, pts)
+    sw = np.sqrt(w)
+    sol = np.linalg.lstsq(aa * sw[:, None], bb * sw, rcond=None)[0]
+    big_r, h0 = sol[0], sol[1]
+    small_r = math.sqrt(max(sol[2] + big_r * big_r + h0 * h0, 1e-300))
+    c = c + h0 * a
+    u, v = _perp_basis(a)
+
+    def unpack(x):
+        ax = _unit(a + x[0] * u + x[1] * v)
+        ct = c + x[2] * u + x[3] * v + x[4] * a
+        return ax, ct, x[5], x[6]
+
+    def residual(x):
+        ax, ct, rr_big, rr = unpack(x)
+        hh, _, rh = _radial(p - ct, ax)
+        return np.hypot(rh - rr_big, hh) - rr
+
+    x = _lm([0.0, 0.0, 0.0, 0.0, 0.0, big_r, small_r], residual, w, floor)
+    ax, ct, rr_big, rr = unpack(x)
+    return {"axis": _canonical_axis(ax) if True else ax, "center": ct,
+            "major_radius": float(rr_big), "minor_radius": abs(float(rr))}
+
+
+_FITS = {
+    "plane": _fit_plane_unit,
+    "sphere": _fit_sphere_unit,
+    "cylinder": _fit_cylinder_unit,
+    "cone": _fit_cone_unit,
+    "torus": _fit_torus_unit,
+}
+
+
+def fit(kind, p, w, nrm, scale_floor=0.0):
+    """Fit a primitive of `kind` to weighted points with normals.
+
+    Parameters
+    ----------
+    kind : one of `KINDS`
+    p : (n, 3) float64
+    w : (n,) float64, positive
+    nrm : (n, 3) float64 unit normals at the points
+    scale_floor : float
+        Smallest residual scale of the Huber weights, in the units of `p`
+        (the expected noise; 0 for exact data).
+
+    Returns
+    -------
+    dict or None
+        The parameters in the units of `p` (None when the points cannot
+        determine them, for example collinear points).
+    """
+    if kind not in _FITS:
+        raise ValueError(f"unknown surface kind {kind!r}")
+    wsum = float(w.sum())
+    center = (w @ p) / wsum
+    q = p - center
+    scale = math.sqrt(float(w @ np.einsum("ij,ij->i", q, q)) / wsum)
+    if not scale > 0:
+        return None
+    q = q / scale
+    floor = max(scale_floor / scale, 1e-12)
+    with np.errstate(all="ignore"):
+        try:
+            par = _FITS[kind](q, w, nrm, floor)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            return None
+    if par is None:
+        return None
+    return _from_unit(kind, par, center, scale)
+
+
+def _from_unit(kind, par, center, scale):
+    out = {}
+    for key, val in par.items():
+        if key in ("normal", "axis"):
+            out[key] = np.asarray(val, dtype=np.float64)
+        elif key in ("point", "center", "apex"):
+            out[key] = np.asarray(val, dtype=np.float64) * scale + center
+        elif key in ("radius", "major_radius", "minor_radius"):
+            out[key] = float(val) * scale
+        elif key == "offset":
+            out[key] = float(val) * scale + float(center @ par["normal"])
+        else:
+            out[key] = float(val)
+    if not all(np.all(np.isfinite(v)) for v in out.values()):
+        return None
+    return out

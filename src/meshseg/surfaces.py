@@ -1,0 +1,515 @@
+"""`fit_surfaces`: the primitive surface of every region, and its kind.
+
+For every region (the faces with one label) a plane, cylinder, sphere, cone
+and torus are fitted in turn (`meshseg.surface_fitting`) to the region's
+vertices, each weighted by the area it stands for (a third of the area of
+its faces in the region) and carrying the area-weighted mean normal of those
+faces. The region's kind is the first of ``KINDS`` whose fit is within
+tolerance, ``"freeform"`` when none is (docs/ALGORITHM.md, S1-S6).
+
+Tolerance. Nothing is set per part: the tolerances come from
+
+* the measured noise of the mesh: ``noise`` is the area-weighted median,
+  over regions with at least 20 vertices, of the RMS distance of their
+  vertices to a general quadric fitted to them (Taubin's fit; every
+  primitive but the torus is a quadric, so on a part made of primitives
+  the residual is the noise only), and ``normal_noise`` the same median of
+  the RMS angle between face normals and the quadric's normals;
+* the tessellation: a chord of length ``e`` of a surface of curvature
+  ``k`` deviates from it by about ``k e^2 / 8``, and a face normal turns
+  by about ``k e / 2`` from the surface's across the face, ``e`` being the
+  RMS edge length of the region's faces (the longest edge for the largest
+  distance);
+* a floor for exact data: 1e-6 of the bounding-box diagonal (the
+  precision of single-precision coordinates such as STL's), and for
+  normals the angle that floor makes over the region's edge length.
+
+A fit is within tolerance when its RMS vertex distance is at most
+``floor + 2 noise + k e^2 / 8``, its largest vertex distance at most
+``floor + (3 + sqrt(2 ln n)) noise + k e_max^2 / 8`` (the largest of n
+Gaussian residuals), and its RMS normal angle at most
+``floor_n + 2 normal_noise + k e / 2``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._validate import check_labels, check_mesh
+from .geometry import face_geometry
+from .surface_fitting import KINDS, N_PARAMETERS, distances, fit, principal_curvature, surface_normals
+
+__all__ = ["Surfaces", "fit_surfaces", "KINDS", "SurfaceMesh"]
+
+FLOOR_REL = 1e-6
+MAX_FIT_POINTS = 2000
+NOISE_MIN_VERTICES = 10
+NOISE_PATCHES = 400
+PLURAL = {"plane": "planes", "cylinder": "cylinders", "sphere": "spheres", "cone": "cones",
+          "torus": "tori", "freeform": "freeform", "empty": "empty"}
+
+
+@dataclass(frozen=True, eq=False)
+class Surfaces:
+    """The fitted surface of every region (arrays indexed by region id).
+
+    Attributes
+    ----------
+    kind : (k,) str
+        ``"plane"``, ``"cylinder"``, ``"sphere"``, ``"cone"``, ``"torus"``,
+        ``"freeform"`` (no primitive within tolerance) or ``"empty"`` (a
+        label no face has).
+    rms_distance, max_distance : (k,) float64
+        RMS (area-weighted) and largest distance of the region's vertices to
+        the surface, in mesh units. For freeform regions, to the closest
+        primitive tried.
+    rms_distance_rel, max_distance_rel : (k,) float64
+        The same divided by the bounding-box diagonal.
+    rms_angle : (k,) float64
+        RMS (area-weighted) angle in degrees between face normals and the
+        surface's normals (as lines).
+    fit_ratio : (k,) float64
+        The largest of the three measures over its tolerance: <= 1 is within
+        tolerance.
+    noise, normal_noise : float
+        The measured noise the tolerances were derived from (mesh units,
+        degrees).
+    diagonal : float
+        Bounding-box diagonal of the mesh.
+    """
+
+    kind: np.ndarray
+    rms_distance: np.ndarray
+    max_distance: np.ndarray
+    rms_distance_rel: np.ndarray
+    max_distance_rel: np.ndarray
+    rms_angle: np.ndarray
+    fit_ratio: np.ndarray
+    noise: float
+    normal_noise: float
+    diagonal: float
+    _parameters: tuple = field(repr=False)
+
+    def __len__(self):
+        return int(self.kind.shape[0])
+
+    def parameters(self, region) -> dict:
+        """The surface parameters of `region` (copies).
+
+        plane: ``normal`` (unit, agreeing with the faces), ``offset``
+        (``normal . x = offset``); cylinder: ``axis`` (unit), ``point`` (on
+        the axis, nearest the region's centroid), ``radius``; sphere:
+        ``center``, ``radius``; cone: ``apex``, ``axis`` (unit, from the apex
+        into the cone), ``half_angle`` (radians); torus: ``axis``,
+        ``center``, ``major_radius``, ``minor_radius``. Freeform regions give
+        ``{"closest": kind, ...}`` with the closest primitive's parameters;
+        empty ones ``{}``.
+        """
+        region = int(region)
+        if not 0 <= region < len(self):
+            raise IndexError(f"region {region} out of range 0..{len(self) - 1}")
+        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._parameters[region].items()}
+
+    def counts(self) -> dict:
+        """Regions per kind, in the order of `KINDS` then freeform."""
+        out = {}
+        for kind in KINDS + ("freeform",):
+            n = int(np.count_nonzero(self.kind == kind))
+            if n:
+                out[kind] = n
+        return out
+
+    def summary(self) -> str:
+        """For example ``"41 planes, 12 cylinders, 2 cones"``."""
+        parts = []
+        for kind, n in self.counts().items():
+            name = kind if n == 1 else PLURAL[kind]
+            if kind == "freeform":
+                name = "freeform"
+            parts.append(f"{n:,} {name}")
+        return ", ".join(parts) if parts else "no regions"
+
+    def records(self):
+        """One plain dict per region (kind, measures, parameters as lists)."""
+        out = []
+        for r in range(len(self)):
+            par = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self._parameters[r].items()}
+            out.append({
+                "region": r,
+                "kind": str(self.kind[r]),
+                "rms_distance": float(self.rms_distance[r]),
+                "max_distance": float(self.max_distance[r]),
+                "rms_distance_rel": float(self.rms_distance_rel[r]),
+                "max_distance_rel": float(self.max_distance_rel[r]),
+                "rms_angle": float(self.rms_angle[r]),
+                "parameters": par,
+            })
+        return out
+
+
+class SurfaceMesh:
+    """Per-face and per-vertex data the fits share, and the tolerances."""
+
+    def __init__(self, vertices, faces, normals=None, areas=None, degenerate=None):
+        self.vertices = vertices
+        self.faces = faces
+        if normals is None:
+            normals, areas, degenerate = face_geometry(vertices, faces)
+        self.normals = normals
+        self.areas = areas
+        self.degenerate = degenerate
+        self.fw = np.where(degenerate, 0.0, areas)  # weight of a face's normal
+        tri = vertices[faces]
+        self.centroids = tri.mean(axis=1)
+        e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]], axis=1)
+        e2 = np.einsum("ijk,ijk->ij", e, e)
+        self.edge_sq = e2.mean(axis=1)
+        self.edge_max = np.sqrt(e2.max(axis=1))
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        self.diagonal = float(np.linalg.norm(hi - lo))
+        self.floor = FLOOR_REL * self.diagonal
+        self.noise = 0.0
+        self.normal_noise = 0.0
+
+    # -- region data ---------------------------------------------------------
+
+    def gather(self, fidx):
+        """Vertices (ids, weights, unit normals) of the faces `fidx`."""
+        corners = self.faces[fidx].ravel()
+        vid, inv = np.unique(corners, return_inverse=True)
+        a3 = np.repeat(self.areas[fidx] / 3.0, 3)
+        w = np.bincount(inv, weights=a3, minlength=vid.shape[0])
+        fn = np.repeat(self.normals[fidx] * self.fw[fidx, None], 3, axis=0)
+        nrm = np.stack([np.bincount(inv, weights=fn[:, j], minlength=vid.shape[0]) for j in range(3)], axis=1)
+        length = np.linalg.norm(nrm, axis=1)
+        nw = w * (length > 0)
+        nrm = nrm / np.where(length > 0, length, 1.0)[:, None]
+        if not (w > 0).any():  # all faces without area: count the vertices alike
+            w = np.ones_like(w)
+        return vid, w, nrm, inv.reshape(-1, 3)
+
+
+    # -- noise ---------------------------------------------------------------
+
+    def set_noise(self, fits, regions, labels):
+        """Set `noise` and `normal_noise` from first fits of the regions.
+
+        `fits[r]` maps kinds to (parameters, measures). For every region of at
+        least ``NOISE_MIN_VERTICES`` vertices, its best fit among the kinds
+        tried (plane, cylinder, sphere) leaves the residual
+        ``rms * sqrt(n / (n - p))`` (n vertices, p parameters): on a region
+        that is one of these primitives, the noise alone. The noise is the
+        area-weighted median over regions, so a minority of area that is no
+        such primitive (cones, tori, freeform, regions across two surfaces)
+        does not move it; `normal_noise` is the RMS chord-normal angle of the
+        same fits, by the same median.
+        """
+        res_d, res_n, wts = [], [], []
+        for fidx, cand in zip(regions, fits):
+            if not cand:
+                continue
+            n = cand["_n"]
+            if n < NOISE_MIN_VERTICES:
+                continue
+            best = None
+            for kind, val in cand.items():
+                if kind.startswith("_") or val[0] is None:
+                    continue
+                par, m = val
+                r = m[0] * math.sqrt(n / (n - N_PARAMETERS[kind]))
+                if best is None or r < best[0]:
+                    best = (r, m[2])
+            if best is None:
+                continue
+            res_d.append(best[0])
+            res_n.append(best[1])
+            wts.append(float(self.areas[fidx].sum()))
+        noise = (_weighted_median(np.array(res_d), np.array(wts)),
+                 _weighted_median(np.array(res_n), np.array(wts))) if wts else None
+        local = self.patch_noise(labels)
+        if noise is None or (local is not None and local[0] < noise[0]):
+            noise = local
+        if noise is not None:
+            self.noise, self.normal_noise = noise
+
+    def patch_noise(self, labels):
+        """Noise and normal noise from paraboloid fits of small patches.
+
+        Each region is cut into patches by a grid of cubes of side 4 RMS edge
+        lengths (patches stay within a region, so never cross a crease);
+        patches of at least 10 vertices (at most ``NOISE_PATCHES`` of them,
+        every k-th in grid order) get the least-squares height field ``h =
+        a u^2 + b uv + c v^2 + d u + e v + f`` over their best plane. A
+        smooth surface is its osculating paraboloid up to third-order terms
+        over a small patch, so the residual (times sqrt(n / (n - 6))) bounds
+        the noise from above whatever the kind of surface; on a coarse
+        tessellation it overestimates it. Returns the area-weighted medians
+        (None when no patch qualifies).
+        """
+        fa = self.areas
+        total = float(fa.sum())
+        if labels.size == 0 or not total > 0:
+            return None
+        cell = 4.0 * math.sqrt(float(fa @ self.edge_sq) / total)
+        if not cell > 0:
+            return None
+        lo = self.vertices.min(axis=0)
+        ijk = np.floor((self.centroids - lo) / cell).astype(np.int64)
+        dims = ijk.max(axis=0) + 1
+        key = ((labels * dims[0] + ijk[:, 0]) * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+        _, chunk = np.unique(key, return_inverse=True)
+        chunk = chunk.ravel()
+        n_chunks = int(chunk.max()) + 1
+        sizes = np.bincount(chunk, minlength=n_chunks)
+        big = np.flatnonzero(sizes >= 6)
+        if big.shape[0] > NOISE_PATCHES:
+            big = big[:: int(math.ceil(big.shape[0] / NOISE_PATCHES))]
+        order = np.argsort(chunk, kind="stable")
+        bounds = np.searchsorted(chunk[order], np.arange(n_chunks + 1))
+        res_d, res_n, wts = [], [], []
+        for c in big:
+            fidx = order[bounds[c]:bounds[c + 1]]
+            vid, w, nrm, tri = self.gather(fidx)
+            if vid.shape[0] < NOISE_MIN_VERTICES:
+                continue
+            out = _paraboloid_residuals(self.vertices[vid], w, tri, self.normals[fidx], self.fw[fidx])
+            if out is None:
+                continue
+            res_d.append(out[0])
+            res_n.append(out[1])
+            wts.append(float(fa[fidx].sum()))
+        if not wts:
+            return None
+        return _weighted_median(np.array(res_d), np.array(wts)), _weighted_median(np.array(res_n), np.array(wts))
+
+    # -- fitting a region ----------------------------------------------------
+
+    def measure(self, kind, par, fidx, vid, w, nrm, tri):
+        """RMS and largest vertex distance, RMS chord-normal angle (radians),
+        and the tessellation allowances (RMS and largest chord sag)."""
+        pts = self.vertices[vid]
+        sd = distances(kind, par, pts)
+        d = np.abs(sd)
+        rms_d = math.sqrt(float(w @ (d * d)) / float(w.sum()))
+        max_d = float(d.max())
+        sn = surface_normals(kind, par, pts)
+        good = ~self.degenerate[fidx]
+        rms_a = 0.0
+        if good.any():
+            # the face normal against the normal of the triangle its vertices
+            # make once moved onto the surface: exact for any tessellation
+            proj = pts - sd[:, None] * sn
+            t = proj[tri[good]]
+            cn = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+            cl = np.linalg.norm(cn, axis=1)
+            c = np.abs(np.einsum("ij,ij->i", cn, self.normals[fidx[good]])) / np.where(cl > 0, cl, 1.0)
+            ang = np.arccos(np.clip(c, 0.0, 1.0))
+            ang[cl == 0] = 0.0
+            fa = self.areas[fidx[good]]
+            rms_a = math.sqrt(float(fa @ (ang * ang)) / max(float(fa.sum()), 1e-300))
+        # chord sag of every edge: L theta / 8, theta the turn of the normal
+        # along it: the surface's, but at most the mesh's own (vertex normals)
+        a, b = tri, np.roll(tri, -1, axis=1)
+        length = np.linalg.norm(pts[a] - pts[b], axis=2)
+        th_s = np.arccos(np.clip(np.abs(np.einsum("ijk,ijk->ij", sn[a], sn[b])), 0.0, 1.0))
+        th_m = np.arccos(np.clip(np.abs(np.einsum("ijk,ijk->ij", nrm[a], nrm[b])), 0.0, 1.0))
+        sag = length * np.minimum(th_s, th_m) / 8.0
+        return rms_d, max_d, rms_a, math.sqrt(float(np.mean(sag * sag))), float(sag.max())
+
+    def ratio(self, n, ebar, rms_d, max_d, rms_a, sag_rms, sag_max):
+        """The largest of the three measures over its tolerance."""
+        tol_rms = self.floor + 2.0 * self.noise + sag_rms
+        tol_max = self.floor + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * self.noise + sag_max
+        tol_ang = 2.0 * self.floor / max(ebar, 1e-300) + 2.0 * self.normal_noise
+        return max(rms_d / tol_rms, max_d / tol_max, rms_a / tol_ang)
+
+    def prepare(self, fidx):
+        """What the fits of the faces `fidx` need (gathered once): the full
+        vertex data, a sample of it for fitting and screening (every k-th
+        vertex by id, and the faces whose smallest vertex is among them: the
+        same whatever the order of the faces), and the RMS edge length."""
+        vid, w, nrm, tri = self.gather(fidx)
+        fa = self.areas[fidx]
+        es = self.edge_sq[fidx]
+        ebar = math.sqrt(float(fa @ es / fa.sum()) if fa.sum() > 0 else float(es.mean()))
+        full = (fidx, vid, w, nrm, tri)
+        if vid.shape[0] <= MAX_FIT_POINTS:
+            return full, full, ebar
+        step = int(math.ceil(vid.shape[0] / MAX_FIT_POINTS))
+        keep = np.zeros(vid.shape[0], dtype=bool)
+        keep[::step] = True
+        fsel = keep[tri.min(axis=1)]
+        # the sampled faces' vertices, renumbered
+        sub_tri = tri[fsel]
+        used = np.zeros(vid.shape[0], dtype=bool)
+        used[sub_tri.ravel()] = True
+        used |= keep
+        new = np.cumsum(used) - 1
+        sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
+        return full, sample, ebar
+
+    def fit_kind(self, kind, prep):
+        """(parameters, measures on the sample) of one kind, or (None, None)."""
+        (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri), _ = prep
+        if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 2):
+            return None, None
+        par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=self.floor + self.noise)
+        if par is None:
+            return None, None
+        return par, self.measure(kind, par, sf, svid, sw, snrm, stri)
+
+    def first_fits(self, fidx, kinds=("plane", "cylinder", "sphere")):
+        prep = self.prepare(fidx)
+        out = {"_n": int(prep[0][1].shape[0]), "_prep": prep}
+        for kind in kinds:
+            out[kind] = self.fit_kind(kind, prep)
+        return out
+
+    def select(self, fidx, kinds=KINDS, cache=None):
+        """(kind, parameters, rms_d, max_d, rms_angle_rad, ratio) of the faces `fidx`.
+
+        The first kind of `kinds` within tolerance, else ("freeform", the
+        closest fit's parameters with ``closest``, ...). `cache` holds fits
+        already made (`first_fits`).
+        """
+        prep = cache["_prep"] if cache else self.prepare(fidx)
+        full, sample, ebar = prep
+        n = int(full[1].shape[0])
+        small = fidx.shape[0] <= 2
+        best = None
+        for kind in kinds:
+            if cache is not None and kind in cache:
+                par, m = cache[kind]
+            else:
+                par, m = self.fit_kind(kind, prep)
+            if par is None:
+                continue
+            ratio = self.ratio(n, ebar, *m)
+            if ratio <= 1.0 and sample is not full:
+                m = self.measure(kind, par, *full)
+                ratio = self.ratio(n, ebar, *m)
+            if small:
+                ratio = min(ratio, 1.0)
+            cand = (kind, par, m[0], m[1], m[2], ratio)
+            if ratio <= 1.0:
+                return cand
+            if best is None or ratio < best[5]:
+                best = cand
+        if best is None:
+            return ("freeform", {}, math.nan, math.nan, math.nan, math.inf)
+        kind, par, rms_d, max_d, rms_a, ratio = best
+        if sample is not full:
+            rms_d, max_d, rms_a = self.measure(kind, par, *full)[:3]
+        return ("freeform", {"closest": kind, **par}, rms_d, max_d, rms_a, ratio)
+
+
+def _weighted_median(x, w):
+    order = np.argsort(x, kind="stable")
+    cw = np.cumsum(w[order])
+    i = int(np.searchsorted(cw, 0.5 * cw[-1]))
+    return float(x[order[min(i, x.shape[0] - 1)]])
+
+
+def _paraboloid_residuals(p, w, tri, fn, fw):
+    """RMS residual of the least-squares paraboloid height field over the
+    best plane of `p`, and the RMS angle between the face normals `fn` and
+    the normals of the triangles `tri` (local indices) moved onto it."""
+    center = (w @ p) / w.sum()
+    q = p - center
+    _, vecs = np.linalg.eigh((q * w[:, None]).T @ q)
+    u, v, h = q @ vecs[:, 2], q @ vecs[:, 1], q @ vecs[:, 0]
+    a = np.stack([u * u, u * v, v * v, u, v, np.ones_like(u)], axis=1)
+    sw = np.sqrt(w)
+    coef = np.linalg.lstsq(a * sw[:, None], h * sw, rcond=None)[0]
+    hf = a @ coef
+    r = h - hf
+    n = p.shape[0]
+    rms_d = math.sqrt(float(w @ (r * r)) / float(w.sum()) * n / (n - 6))
+    proj = np.stack([u, v, hf], axis=1) @ np.stack([vecs[:, 2], vecs[:, 1], vecs[:, 0]])
+    t = proj[tri]
+    cn = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    cl = np.linalg.norm(cn, axis=1)
+    cos = np.abs(np.einsum("ij,ij->i", cn, fn)) / np.where(cl > 0, cl, 1.0)
+    ang = np.where(cl > 0, np.arccos(np.clip(cos, 0.0, 1.0)), 0.0)
+    rms_n = math.sqrt(float(fw @ (ang * ang)) / max(float(fw.sum()), 1e-300))
+    return rms_d, rms_n
+
+
+def region_face_lists(labels, k):
+    """The faces of each label 0..k-1 (ascending), as views into one array."""
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(k + 1))
+    return [order[bounds[r]:bounds[r + 1]] for r in range(k)]
+
+
+def fit_surfaces(vertices, faces, labels, *, _mesh=None):
+    """Fit a primitive surface to every region of a labelled mesh.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    labels : (m,) int, >= 0
+        The region of every face (for example `Segmentation.labels` or a
+        ground-truth ``.seg``); region ids are ``0..labels.max()``.
+
+    Returns
+    -------
+    Surfaces
+        One entry per region id: its kind (the first of plane, cylinder,
+        sphere, cone, torus within the tolerance derived from the mesh's
+        measured noise and tessellation, else freeform), its parameters, and
+        how far the region lies from it. Regions of one or two triangles are
+        planes. Deterministic.
+
+    Raises
+    ------
+    ValueError, TypeError
+        On a bad mesh or labels of the wrong length, dtype or sign.
+    """
+    if _mesh is None:
+        vertices, faces = check_mesh(vertices, faces)
+        labels = check_labels(labels, faces.shape[0])
+        mesh = SurfaceMesh(vertices, faces)
+    else:
+        mesh = _mesh
+    labels = np.asarray(labels, dtype=np.int64)
+    if labels.size and labels.min() < 0:
+        raise ValueError(f"labels must be >= 0, got {int(labels.min())}")
+    k = int(labels.max()) + 1 if labels.size else 0
+    regions = region_face_lists(labels, k)
+    fits = [mesh.first_fits(fidx) if fidx.shape[0] else None for fidx in regions]
+    mesh.set_noise(fits, regions, labels)
+    kind = np.empty(k, dtype="<U8")
+    rms_d = np.full(k, np.nan)
+    max_d = np.full(k, np.nan)
+    rms_a = np.full(k, np.nan)
+    ratio = np.full(k, np.nan)
+    params = []
+    for r, fidx in enumerate(regions):
+        if fidx.shape[0] == 0:
+            kind[r] = "empty"
+            params.append({})
+            continue
+        kd, par, d1, d2, a1, q = mesh.select(fidx, cache=fits[r])
+        fits[r] = None
+        kind[r] = kd
+        rms_d[r], max_d[r], rms_a[r], ratio[r] = d1, d2, math.degrees(a1), q
+        params.append(par)
+    diag = mesh.diagonal if mesh.diagonal > 0 else 1.0
+    return Surfaces(
+        kind=kind,
+        rms_distance=rms_d,
+        max_distance=max_d,
+        rms_distance_rel=rms_d / diag,
+        max_distance_rel=max_d / diag,
+        rms_angle=rms_a,
+        fit_ratio=ratio,
+        noise=float(mesh.noise),
+        normal_noise=math.degrees(mesh.normal_noise),
+        diagonal=float(mesh.diagonal),
+        _parameters=tuple(params),
+    )
