@@ -23,9 +23,11 @@ NORMAL_FILTERS = ("bilateral", "guided")
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "surfaces.csv")
 DEFAULT_FORMATS = ("seg", "ply", "json")
-_FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
+# "all" is every format of the segmentation itself; the surface table is asked for by name
+_FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "surfaces": ("surfaces.csv",),
+                   "all": tuple(f for f in FORMATS if f != "surfaces.csv")}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
 _STAGE_TITLE = {
     "triangle_merging": "triangle merging",
@@ -236,7 +238,8 @@ def _add_segment_args(p):
         "--format", dest="formats", action="append", type=_formats, metavar="LIST",
         help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
         "group per region), glb, npz (labels of every stage), edges (boundary "
-        "polylines: edges.obj and edges.ply), or all (default: seg,ply,json)",
+        "polylines: edges.obj and edges.ply), surfaces (STEM.surfaces.csv: the fitted "
+        "surface of every region), or all (all but surfaces) (default: seg,ply,json)",
     )
     g.add_argument(
         "--stages", action="store_true",
@@ -569,8 +572,11 @@ def _summary(label, seg, seconds, written, outdir):
     )
     names = ", ".join(os.path.basename(p) for p in written)
     where = os.path.normpath(outdir)
+    # the surfaces are named when a written file needed them (json, surfaces.csv)
+    surf = seg.__dict__.get("surfaces")
+    kinds = f"; {surf.summary()}" if surf is not None else ""
     return (
-        f"{label}: {seg.n_regions:,} regions ({counts}) from {seg.n_faces:,} triangles "
+        f"{label}: {seg.n_regions:,} regions ({counts}{kinds}) from {seg.n_faces:,} triangles "
         f"in {seconds:.2f} s; wrote {len(written)} file{'' if len(written) == 1 else 's'} "
         f"to {where}{os.sep}: {names}"
     )

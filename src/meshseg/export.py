@@ -18,6 +18,8 @@
 ``.npz``         the labels and every stage's labels as arrays (`write_npz`)
 ``.edges.obj``   the region boundary network as polylines (``l`` records)
 ``.edges.ply``   the same as PLY ``edge`` elements (`write_edges`)
+``.surfaces.csv`` one row per region: its fitted surface kind, fit and
+                 parameters (`write_surfaces_csv`, `meshseg.fit_surfaces`)
 ===============  ===========================================================
 
 Every writer builds the file under a temporary name in the target
@@ -53,10 +55,11 @@ __all__ = [
     "write_glb",
     "write_npz",
     "write_edges",
+    "write_surfaces_csv",
 ]
 
 #: Suffixes `write_segmentation` understands (longest match wins).
-OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply")
+OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply", ".surfaces.csv")
 
 _GOLDEN = 0.6180339887498949  # 1/phi: consecutive ids get far-apart hues
 # (saturation, value) levels cycled with the id, so ids whose hues are close
@@ -215,7 +218,7 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
             raise ValueError(
                 f"`stage` must be one of {sorted(segmentation.stage_labels)}, got {stage!r}"
             )
-        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply"):
+        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply", ".surfaces.csv"):
             raise ValueError(f"`stage` is not supported for {suffix} files")
         labels = segmentation.stage_labels[stage]
         pairs = None
@@ -231,6 +234,8 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
         write_json(path, segmentation, mesh_stats=mesh_stats)
     elif suffix == ".npz":
         write_npz(path, segmentation)
+    elif suffix == ".surfaces.csv":
+        write_surfaces_csv(path, segmentation.surfaces, segmentation.region_face_counts, segmentation.region_areas)
     else:
         write_edges(path, vertices, segmentation.boundaries)
 
@@ -494,8 +499,12 @@ def write_json(path, segmentation, *, mesh_stats=None):
     region ``id``, ``faces``, ``area``, ``normal`` (unit, null where the
     region has none), ``max_deviation_deg`` (null likewise), ``color``
     (RGBA as in the ``.ply``), ``neighbours`` (ascending),
-    ``boundary_lengths`` (shared length with each neighbour) and
-    ``border_length`` (along the mesh border).
+    ``boundary_lengths`` (shared length with each neighbour),
+    ``border_length`` (along the mesh border) and ``surface`` (the fitted
+    surface, `meshseg.fit_surfaces`: ``kind``, ``rms_distance``,
+    ``max_distance``, their ``_rel`` forms, ``rms_angle_deg`` and
+    ``parameters``); and ``surfaces``: the counts per kind and the
+    measured ``noise`` and ``normal_noise_deg`` the kinds were chosen by.
 
     Raises
     ------
@@ -519,6 +528,8 @@ def write_json(path, segmentation, *, mesh_stats=None):
     regions = []
     normals = seg.region_normals.tolist()
     has_normal = np.linalg.norm(seg.region_normals, axis=1) > 0
+    surf = seg.surfaces
+    records = surf.records()
     for r in range(k):
         order = np.argsort(nbrs[r], kind="stable").tolist()
         regions.append(
@@ -532,6 +543,15 @@ def write_json(path, segmentation, *, mesh_stats=None):
                 "neighbours": [nbrs[r][i] for i in order],
                 "boundary_lengths": [nlen[r][i] for i in order],
                 "border_length": float(border[r]) if r < border.size else 0.0,
+                "surface": {
+                    "kind": records[r]["kind"],
+                    "rms_distance": records[r]["rms_distance"],
+                    "max_distance": records[r]["max_distance"],
+                    "rms_distance_rel": records[r]["rms_distance_rel"],
+                    "max_distance_rel": records[r]["max_distance_rel"],
+                    "rms_angle_deg": records[r]["rms_angle"],
+                    "parameters": records[r]["parameters"],
+                },
             }
         )
     report = {
@@ -545,6 +565,7 @@ def write_json(path, segmentation, *, mesh_stats=None):
         "n_regions": int(k),
         "n_faces": int(seg.labels.shape[0]),
         "seconds": float(sum(seg.stage_seconds.values())),
+        "surfaces": {"counts": surf.counts(), "noise": surf.noise, "normal_noise_deg": surf.normal_noise},
         "regions": regions,
     }
     with atomic_write(path, text=True) as fh:
@@ -552,6 +573,59 @@ def write_json(path, segmentation, *, mesh_stats=None):
         # the file went out, which the temporary name keeps invisible
         json.dump(_plain(report), fh, indent=1, allow_nan=False)
         fh.write("\n")
+
+
+SURFACE_COLUMNS = (
+    "region", "kind", "faces", "area", "rms_distance", "max_distance", "rms_distance_rel",
+    "max_distance_rel", "rms_angle_deg", "normal_x", "normal_y", "normal_z", "offset",
+    "axis_x", "axis_y", "axis_z", "point_x", "point_y", "point_z", "radius", "apex_x", "apex_y",
+    "apex_z", "half_angle_deg", "center_x", "center_y", "center_z", "major_radius", "minor_radius",
+    "closest",
+)
+
+
+def write_surfaces_csv(path, surfaces, face_counts=None, areas=None):
+    """Write one CSV row per region of a `meshseg.surfaces.Surfaces`, atomically.
+
+    Columns are `SURFACE_COLUMNS`: the region id, its kind, face count and
+    area (empty when not given), the fit (distances in mesh units and
+    relative to the bounding-box diagonal, RMS normal angle in degrees) and
+    the parameters of its kind (empty cells for the others; a freeform
+    region gives its closest primitive's, named in ``closest``). Numbers
+    are written with 17 significant digits (exact round trip).
+    """
+    rows = [",".join(SURFACE_COLUMNS)]
+    for rec in surfaces.records():
+        par = rec["parameters"]
+        cell = {c: "" for c in SURFACE_COLUMNS}
+        r = rec["region"]
+        cell["region"] = str(r)
+        cell["kind"] = rec["kind"]
+        if face_counts is not None:
+            cell["faces"] = str(int(face_counts[r]))
+        if areas is not None:
+            cell["area"] = _num(areas[r])
+        for key in ("rms_distance", "max_distance", "rms_distance_rel", "max_distance_rel"):
+            cell[key] = _num(rec[key])
+        cell["rms_angle_deg"] = _num(rec["rms_angle"])
+        for key, val in par.items():
+            if key == "closest":
+                cell["closest"] = str(val)
+            elif key == "half_angle":
+                cell["half_angle_deg"] = _num(math.degrees(val))
+            elif isinstance(val, list):
+                for axis, x in zip("xyz", val):
+                    cell[f"{key}_{axis}"] = _num(x)
+            else:
+                cell[key] = _num(val)
+        rows.append(",".join(cell[c] for c in SURFACE_COLUMNS))
+    with atomic_write(path, text=True) as fh:
+        fh.write("\n".join(rows) + "\n")
+
+
+def _num(x):
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ""
 
 
 def _plain(x):
