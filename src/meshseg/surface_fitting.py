@@ -35,7 +35,7 @@ import numpy as np
 
 __all__ = ["KINDS", "N_PARAMETERS", "fit", "distances", "surface_normals", "principal_curvature"]
 
-KINDS = ("plane", "cylinder", "sphere", "cone", "torus")
+KINDS = ("plane", "cylinder", "cone", "sphere", "torus")
 N_PARAMETERS = {"plane": 3, "sphere": 4, "cylinder": 5, "cone": 6, "torus": 7}
 HUBER_K = 1.345
 _ITER = 8
@@ -302,10 +302,18 @@ def _lm(params, residual, w, floor, iters=_ITER * 2):
     return x
 
 
-def _fit_cone_unit(p, w, nrm, floor):
-    a, c = _revolution_axis(p, w, nrm)
+def _screened(residual, x0, w, screen):
+    """False when the closed-form estimate is already far outside tolerance."""
+    if screen is None:
+        return True
+    r = residual(np.asarray(x0, dtype=np.float64))
+    return bool(np.all(np.isfinite(r))) and math.sqrt(float(w @ (r * r)) / float(w.sum())) <= screen
+
+
+def _cone_start(p, w, nrm, a, c):
+    """Closed-form cone about the axis (a, c): a 2-D total least squares line
+    rho = r0 + h tan(alpha) through the (h, rho) profile."""
     h, _, rho = _radial(p - c, a)
-    # profile: rho = r0 + h tan(alpha), a 2-D total least squares line
     pts = np.stack([h, rho], axis=1)
     mean = (w @ pts) / w.sum()
     q = pts - mean
@@ -315,9 +323,38 @@ def _fit_cone_unit(p, w, nrm, floor):
         d = -d
     if abs(d[0]) < 1e-12:
         return None
-    tan_a = d[1] / d[0]
-    c = c + mean[0] * a  # the axis point level with the centroid
-    r0 = mean[1]
+    return a, c + mean[0] * a, mean[1], d[1] / d[0]
+
+
+def _fit_cone_unit(p, w, nrm, floor, screen=None):
+    # Two closed-form axes: the line meeting the normal lines best, and the
+    # direction about which the normals make one angle (the smallest
+    # eigenvector of their covariance: a cone's normals lie on a circle of
+    # the Gauss sphere), placed where the projected normal lines meet. The
+    # second is the better on a narrow band (a chamfer one triangle wide).
+    starts = []
+    a1, c1 = _revolution_axis(p, w, nrm)
+    starts.append(_cone_start(p, w, nrm, a1, c1))
+    mean_n = (w @ nrm) / w.sum()
+    qn = nrm - mean_n
+    _, vecs = np.linalg.eigh((qn * w[:, None]).T @ qn)
+    a2 = vecs[:, 0]
+    u2, v2 = _perp_basis(a2)
+    c2 = _lines_meeting_point(np.stack([p @ u2, p @ v2], 1), np.stack([nrm @ u2, nrm @ v2], 1), w)
+    starts.append(_cone_start(p, w, nrm, a2, c2[0] * u2 + c2[1] * v2))
+    best = None
+    for st in starts:
+        if st is None:
+            continue
+        a, c, r0, tan_a = st
+        hh, _, rr = _radial(p - c, a)
+        res = (rr - r0 - hh * tan_a) / math.sqrt(1.0 + tan_a * tan_a)
+        cost = float(w @ (res * res))
+        if best is None or cost < best[0]:
+            best = (cost, st)
+    if best is None:
+        return None
+    a, c, r0, tan_a = best[1]
     u, v = _perp_basis(a)
 
     def unpack(x):
@@ -330,7 +367,10 @@ def _fit_cone_unit(p, w, nrm, floor):
         hh, _, rr = _radial(p - pt, ax)
         return (rr - r - hh * t) / math.sqrt(1.0 + t * t)
 
-    x = _lm([0.0, 0.0, 0.0, 0.0, r0, tan_a], residual, w, floor)
+    x0 = [0.0, 0.0, 0.0, 0.0, r0, tan_a]
+    if not _screened(residual, x0, w, screen):
+        return None
+    x = _lm(x0, residual, w, floor)
     ax, pt, r, t = unpack(x)
     if t < 0:  # the apex is on the other side: flip the axis
         ax, t = -ax, -t
@@ -339,7 +379,7 @@ def _fit_cone_unit(p, w, nrm, floor):
     return {"apex": apex, "axis": ax, "half_angle": float(math.atan(abs(t)))}
 
 
-def _fit_torus_unit(p, w, nrm, floor):
+def _fit_torus_unit(p, w, nrm, floor, screen=None):
     a, c = _revolution_axis(p, w, nrm)
     h, _, rho = _radial(p - c, a)
     # profile circle in (rho, h): Kasa fit
@@ -363,9 +403,12 @@ def _fit_torus_unit(p, w, nrm, floor):
         hh, _, rh = _radial(p - ct, ax)
         return np.hypot(rh - rr_big, hh) - rr
 
-    x = _lm([0.0, 0.0, 0.0, 0.0, 0.0, big_r, small_r], residual, w, floor)
+    x0 = [0.0, 0.0, 0.0, 0.0, 0.0, big_r, small_r]
+    if not _screened(residual, x0, w, screen):
+        return None
+    x = _lm(x0, residual, w, floor)
     ax, ct, rr_big, rr = unpack(x)
-    return {"axis": _canonical_axis(ax) if True else ax, "center": ct,
+    return {"axis": _canonical_axis(ax), "center": ct,
             "major_radius": float(rr_big), "minor_radius": abs(float(rr))}
 
 
@@ -378,7 +421,7 @@ _FITS = {
 }
 
 
-def fit(kind, p, w, nrm, scale_floor=0.0):
+def fit(kind, p, w, nrm, scale_floor=0.0, screen=None):
     """Fit a primitive of `kind` to weighted points with normals.
 
     Parameters
@@ -390,6 +433,11 @@ def fit(kind, p, w, nrm, scale_floor=0.0):
     scale_floor : float
         Smallest residual scale of the Huber weights, in the units of `p`
         (the expected noise; 0 for exact data).
+    screen : float, optional
+        Cone and torus only: give up (None) when the closed-form estimate's
+        RMS distance is above this (in the units of `p`), before the
+        iterations; the estimate of a surface of that kind is close, and
+        iterating costs most of the fit.
 
     Returns
     -------
@@ -409,7 +457,10 @@ def fit(kind, p, w, nrm, scale_floor=0.0):
     floor = max(scale_floor / scale, 1e-12)
     with np.errstate(all="ignore"):
         try:
-            par = _FITS[kind](q, w, nrm, floor)
+            if kind in ("cone", "torus"):
+                par = _FITS[kind](q, w, nrm, floor, None if screen is None else screen / scale)
+            else:
+                par = _FITS[kind](q, w, nrm, floor)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             return None
     if par is None:

@@ -4,8 +4,9 @@ For every region (the faces with one label) a plane, cylinder, sphere, cone
 and torus are fitted in turn (`meshseg.surface_fitting`) to the region's
 vertices, each weighted by the area it stands for (a third of the area of
 its faces in the region) and carrying the area-weighted mean normal of those
-faces. The region's kind is the first of ``KINDS`` whose fit is within
-tolerance, ``"freeform"`` when none is (docs/ALGORITHM.md, S1-S6).
+faces. The region's kind is the first of ``KINDS`` (plane, cylinder, cone,
+sphere, torus) whose fit is within tolerance, ``"freeform"`` when none is
+(docs/ALGORITHM.md, section "Surfaces").
 
 Tolerance. Nothing is set per part: the tolerances come from
 
@@ -47,6 +48,7 @@ __all__ = ["Surfaces", "fit_surfaces", "KINDS", "SurfaceMesh"]
 FLOOR_REL = 1e-6
 MAX_FIT_POINTS = 2000
 NOISE_MIN_VERTICES = 10
+SCREEN = 10.0  # cone and torus: closed-form estimates this far outside tolerance are not iterated
 NOISE_PATCHES = 400
 PLURAL = {"plane": "planes", "cylinder": "cylinders", "sphere": "spheres", "cone": "cones",
           "torus": "tori", "freeform": "freeform", "empty": "empty"}
@@ -356,10 +358,22 @@ class SurfaceMesh:
         (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri), _ = prep
         if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 2):
             return None, None
-        par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=self.floor + self.noise)
+        screen = None
+        if kind in ("cone", "torus"):
+            screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * self.turn(snrm, stri))
+        par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=self.floor + self.noise, screen=screen)
         if par is None:
             return None, None
         return par, self.measure(kind, par, sf, svid, sw, snrm, stri)
+
+    @staticmethod
+    def turn(nrm, tri):
+        """RMS turn (radians) of the vertex normals along the edges, over 8:
+        the mesh's own chord sag per unit edge length, which bounds the
+        tessellation allowance of any fit."""
+        a, b = tri, np.roll(tri, -1, axis=1)
+        th = np.arccos(np.clip(np.abs(np.einsum("ijk,ijk->ij", nrm[a], nrm[b])), 0.0, 1.0))
+        return math.sqrt(float(np.mean(th * th))) / 8.0 if th.size else 0.0
 
     def first_fits(self, fidx, kinds=("plane", "cylinder", "sphere")):
         prep = self.prepare(fidx)
