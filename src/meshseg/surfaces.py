@@ -11,25 +11,30 @@ sphere, torus) whose fit is within tolerance, ``"freeform"`` when none is
 Tolerance. Nothing is set per part: the tolerances come from
 
 * the measured noise of the mesh: ``noise`` is the area-weighted median,
-  over regions with at least 20 vertices, of the RMS distance of their
-  vertices to a general quadric fitted to them (Taubin's fit; every
-  primitive but the torus is a quadric, so on a part made of primitives
-  the residual is the noise only), and ``normal_noise`` the same median of
-  the RMS angle between face normals and the quadric's normals;
-* the tessellation: a chord of length ``e`` of a surface of curvature
-  ``k`` deviates from it by about ``k e^2 / 8``, and a face normal turns
-  by about ``k e / 2`` from the surface's across the face, ``e`` being the
-  RMS edge length of the region's faces (the longest edge for the largest
-  distance);
+  over regions of at least 10 vertices, of the residual of their best fit
+  among plane, cylinder and sphere (``rms * sqrt(n / (n - p))``), or, when
+  smaller, the median residual of paraboloid fits of small patches (each
+  region cut by a grid of cubes 4 edge lengths wide), which bounds the
+  noise of any smooth surface;
+* the tessellation: a vertex of a tessellation lies on the surface, so the
+  vertex distances carry no tessellation error; a face is compared with the
+  triangle its vertices make once moved onto the surface (its chord
+  triangle), whose normal a perfect tessellation has exactly; and an edge
+  of length L along which the normal turns by theta sags by ``L theta / 8``
+  from the surface (theta the surface's turn, at most the mesh's own), the
+  allowance for meshes whose vertices lie on the chords of another
+  tessellation (remeshes);
+* the face shapes: vertex noise s tilts a face by s / h_i per vertex
+  (h_i its heights), so the RMS tilt from noise is ``noise * shape`` with
+  ``shape`` the RMS over the region of sqrt(sum_i 1 / h_i^2);
 * a floor for exact data: 1e-6 of the bounding-box diagonal (the
-  precision of single-precision coordinates such as STL's), and for
-  normals the angle that floor makes over the region's edge length.
+  precision of single-precision coordinates such as STL's).
 
 A fit is within tolerance when its RMS vertex distance is at most
-``floor + 2 noise + k e^2 / 8``, its largest vertex distance at most
-``floor + (3 + sqrt(2 ln n)) noise + k e_max^2 / 8`` (the largest of n
-Gaussian residuals), and its RMS normal angle at most
-``floor_n + 2 normal_noise + k e / 2``.
+``floor + 2 noise + sag_rms``, its largest vertex distance at most
+``floor + (3 + sqrt(2 ln n)) noise + sag_max`` (the largest of n Gaussian
+residuals), and its RMS chord-normal angle at most ``2 (floor + noise)
+shape``.
 """
 
 from __future__ import annotations
@@ -321,11 +326,17 @@ class SurfaceMesh:
         sag = length * np.minimum(th_s, th_m) / 8.0
         return rms_d, max_d, rms_a, math.sqrt(float(np.mean(sag * sag))), float(sag.max())
 
-    def ratio(self, n, ebar, rms_d, max_d, rms_a, sag_rms, sag_max):
-        """The largest of the three measures over its tolerance."""
+    def ratio(self, n, shape, rms_d, max_d, rms_a, sag_rms, sag_max):
+        """The largest of the three measures over its tolerance.
+
+        `shape` is the region's RMS of sqrt(sum_i 1 / h_i^2) over its faces
+        (h_i the heights of a face): a vertex displaced by s along the normal
+        tilts a face by s / h_i, so independent vertex noise of RMS `noise`
+        tilts the faces by ``noise * shape`` RMS (exactly, to first order).
+        """
         tol_rms = self.floor + 2.0 * self.noise + sag_rms
         tol_max = self.floor + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * self.noise + sag_max
-        tol_ang = 2.0 * self.floor / max(ebar, 1e-300) + 2.0 * self.normal_noise
+        tol_ang = 2.0 * (self.floor + self.noise) * shape
         return max(rms_d / tol_rms, max_d / tol_max, rms_a / tol_ang)
 
     def prepare(self, fidx):
@@ -337,9 +348,14 @@ class SurfaceMesh:
         fa = self.areas[fidx]
         es = self.edge_sq[fidx]
         ebar = math.sqrt(float(fa @ es / fa.sum()) if fa.sum() > 0 else float(es.mean()))
+        fw = self.fw[fidx]
+        good = fw > 0
+        # sum_i 1/h_i^2 = sum_i e_i^2 / (4 A^2) = 3 edge_sq / (4 A^2)
+        g = 0.75 * es[good] / (fa[good] * fa[good])
+        shape = math.sqrt(float(fw[good] @ g) / float(fw[good].sum())) if good.any() else 0.0
         full = (fidx, vid, w, nrm, tri)
         if vid.shape[0] <= MAX_FIT_POINTS:
-            return full, full, ebar
+            return full, full, ebar, shape
         step = int(math.ceil(vid.shape[0] / MAX_FIT_POINTS))
         keep = np.zeros(vid.shape[0], dtype=bool)
         keep[::step] = True
@@ -351,11 +367,11 @@ class SurfaceMesh:
         used |= keep
         new = np.cumsum(used) - 1
         sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
-        return full, sample, ebar
+        return full, sample, ebar, shape
 
     def fit_kind(self, kind, prep):
         """(parameters, measures on the sample) of one kind, or (None, None)."""
-        (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri), _ = prep
+        (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri) = prep[:2]
         if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 2):
             return None, None
         screen = None
@@ -390,7 +406,7 @@ class SurfaceMesh:
         already made (`first_fits`).
         """
         prep = cache["_prep"] if cache else self.prepare(fidx)
-        full, sample, ebar = prep
+        full, sample, _, shape = prep
         n = int(full[1].shape[0])
         small = fidx.shape[0] <= 2
         best = None
@@ -401,10 +417,10 @@ class SurfaceMesh:
                 par, m = self.fit_kind(kind, prep)
             if par is None:
                 continue
-            ratio = self.ratio(n, ebar, *m)
+            ratio = self.ratio(n, shape, *m)
             if ratio <= 1.0 and sample is not full:
                 m = self.measure(kind, par, *full)
-                ratio = self.ratio(n, ebar, *m)
+                ratio = self.ratio(n, shape, *m)
             if small:
                 ratio = min(ratio, 1.0)
             cand = (kind, par, m[0], m[1], m[2], ratio)
