@@ -19,6 +19,7 @@ from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
 from .simplify import Simplification, simplify
 from .html_viewer import show
+from .surfaces import Surfaces, fit_surfaces
 
 try:
     __version__ = version("meshseg")
@@ -32,9 +33,11 @@ __all__ = [
     "STAGES",
     "Segmentation",
     "Simplification",
+    "Surfaces",
     "__version__",
     "batch",
     "filter_normals",
+    "fit_surfaces",
     "read_labels",
     "read_mesh",
     "segment",
