@@ -45,8 +45,8 @@ import zlib
 from importlib import resources
 
 import numpy as np
-from numba import njit
 
+from ._jit import njit
 from .io import atomic_write
 
 __all__ = ["html_document", "write_html", "iframe_html", "show", "VIEWER_STAGES"]

@@ -32,8 +32,8 @@ import struct
 import zlib
 
 import numpy as np
-from numba import njit
 
+from ._jit import njit
 from ._validate import check_labels, check_mesh
 
 __all__ = ["VIEWS", "boundary_edges", "encode_png", "face_buffer", "parse_size", "parse_view", "render_labels",
