@@ -28,10 +28,15 @@ def _noisy_sphere():
     return mesh.vertices + rng.normal(scale=0.01, size=mesh.vertices.shape), np.asarray(mesh.faces)
 
 
-def _run_everything_the_demo_runs():
+def _run_everything_the_demo_runs(tmp_path):
+    from meshseg.export import write_segmentation
+
     v, f = _noisy_sphere()
-    meshseg.segment(v, f)
+    seg = meshseg.segment(v, f)
     mesh_statistics(v, f)
+    meshseg.read_mesh(DATA / "featuretype.STL")
+    for name in ("s.html", "s.png"):
+        write_segmentation(tmp_path / name, v, f, seg, png_size=(64, 48))
 
 
 def _meshseg_dispatchers():
@@ -44,21 +49,22 @@ def _meshseg_dispatchers():
     return out
 
 
-def test_the_helper_list_holds_the_signatures_a_run_compiles():
+def test_the_helper_list_holds_the_signatures_a_run_compiles(tmp_path):
     """`meshseg._warmup.KERNELS` compiles exactly what a run calls (else it would compile in vain)."""
-    _run_everything_the_demo_runs()
+    _run_everything_the_demo_runs(tmp_path)
     for group, module, name, signature in _warmup.KERNELS:
         dispatcher = getattr(importlib.import_module(f"meshseg.{module}"), name)
         args = _warmup.argument_types(signature)
         assert args in [tuple(s) for s in dispatcher.signatures], (module, name, dispatcher.signatures)
     assert {k[0] for k in _warmup.KERNELS} == {
-        "common", "triangle_merging", "region_merging", "boundary_trimming", "statistics"
+        "reading", "common", "triangle_merging", "region_merging", "boundary_trimming", "statistics",
+        "pictures",
     }
 
 
-def test_no_kernel_is_compiled_for_a_literal_constant():
+def test_no_kernel_is_compiled_for_a_literal_constant(tmp_path):
     """One compiled version per argument type: constants do not add ``Literal`` versions."""
-    _run_everything_the_demo_runs()
+    _run_everything_the_demo_runs(tmp_path)
     # The callees of a kernel loaded from the cache are not compiled in this
     # process: read every kernel's versions from its cache index instead.
     seen = 0

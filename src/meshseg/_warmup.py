@@ -34,10 +34,13 @@ import threading
 __all__ = ["KERNELS", "start", "compile_backwards"]
 
 # (group, module, kernel, argument types) of every kernel a run calls from
-# Python, in the order the pipeline calls them. Groups: "common" (always),
-# the three stages, "statistics" (`meshseg.stats.mesh_statistics`, the
-# command line's report).
+# Python, in the order ``meshseg demo`` calls them. Groups: "reading"
+# (`meshseg.read_mesh`), "common" (every `segment`), the three stages,
+# "statistics" (`meshseg.stats.mesh_statistics`, the command line's
+# report), "pictures" (``.html`` and ``.png`` outputs).
 KERNELS = (
+    ("reading", "geometry", "bounding_box", "float64[:, ::1]"),
+    ("reading", "io", "_union_cells", "float64[:, ::1]"),
     ("common", "geometry", "_face_geometry", "float64[:, ::1], int64[:, ::1], float64"),
     ("common", "adjacency", "_topology_arrays", "int64[:, ::1], int64"),
     ("triangle_merging", "triangle_merging", "_candidates", "float64[:, ::1], bool[::1], int32[:, ::1], float64, boolean"),
@@ -51,23 +54,27 @@ KERNELS = (
     ("region_merging", "region_merging", "_replay_labels", "int64, int64[:, ::1], int64[::1]"),
     ("boundary_trimming", "boundary_trimming", "_compact_kernel", "int64[::1], int64"),
     ("boundary_trimming", "boundary_trimming", "_prepare", "float64[:, ::1], int32[:, ::1], int32[::1], int32[::1]"),
-    ("boundary_trimming", "boundary_trimming", "_corner_sums", "float64[:, ::1], int64[:, ::1]"),
-    ("boundary_trimming", "boundary_trimming", "_classify", "int64[::1], int32[:, ::1], int32[::1], int32[::1], int32[::1], int32[::1], int64[::1], boolean, bool[::1], bool[::1], int64[::1], bool[::1], bool[::1], bool[::1], int64[::1], int64[::1]"),
-    ("boundary_trimming", "boundary_trimming", "_trace_chains", "int32[:, ::1], int32[::1], int32[::1], int64[::1], bool[::1], int64[::1], bool[::1], int64[::1], int32[::1], int32[::1], int64[::1], int64, bool[::1]"),
-    ("boundary_trimming", "boundary_trimming", "_extract", "float64[:, ::1], int64[::1], int64[::1], bool[::1], bool[::1], int64[::1], int64[:, ::1], float64"),
-    ("boundary_trimming", "boundary_trimming", "_chain_preds", "int64[::1], int64[::1], bool[::1], int64[:, :, ::1]"),
+    ("boundary_trimming", "region_noise", "_corner_sums", "float64[:, ::1], int64[:, ::1]"),
+    ("boundary_trimming", "boundary_network", "_classify", "int64[::1], int32[:, ::1], int32[::1], int32[::1], int32[::1], int32[::1], int64[::1], boolean, bool[::1], bool[::1], int64[::1], bool[::1], bool[::1], bool[::1], int64[::1], int64[::1]"),
+    ("boundary_trimming", "boundary_network", "_trace_chains", "int32[:, ::1], int32[::1], int32[::1], int64[::1], bool[::1], int64[::1], bool[::1], int64[::1], int32[::1], int32[::1], int64[::1], int64, bool[::1]"),
+    ("boundary_trimming", "boundary_network", "_extract", "float64[:, ::1], int64[::1], int64[::1], bool[::1], bool[::1], int64[::1], int64[:, ::1], float64"),
+    ("boundary_trimming", "trimming_pass", "_chain_preds", "int64[::1], int64[::1], bool[::1], int64[:, :, ::1]"),
     ("boundary_trimming", "boundary_trimming", "_group_faces", "int64[::1], int64"),
-    ("boundary_trimming", "boundary_trimming", "_face_states", "int64[::1], float64[:, ::1], int32[:, ::1], int32[::1], int32[::1], float64[:, ::1], bool[::1], float64"),
-    ("boundary_trimming", "boundary_trimming", "_noise_kernel", "int64[::1], int8[::1], int64"),
-    ("boundary_trimming", "boundary_trimming", "_region_normals_kernel", "int64[::1], float64[:, ::1], float64[::1], int64"),
-    ("boundary_trimming", "boundary_trimming", "_trim_pass", "int8[::1], float64[:, ::1], float64[:, ::1], int64[:, ::1], int64[::1], int32[:, ::1], int32[::1], int32[::1], int64[::1], int32[::1], int32[::1], float64[::1], int32[:, ::1], int64[::1], int64[::1], int64[::1], int64[:, ::1], bool[::1], bool[::1], int64[:, :, ::1], int64[::1], int64[::1], bool[::1], bool[::1], int64[::1], int64[::1], int64, float64, bool[::1], int64[::1], int32[::1], int32[::1], int32[::1], int64[::1], int64[::1], int64[::1], int64[::1], int64[::1], int64[::1], int32[::1], int32[::1], int64[::1], int64[::1], float64[::1], int64[:, ::1], float64[::1], int64[::1], int32[:, :, ::1], int32[:, ::1], int32[::1], int64[::1], int64[::1], bool[::1], int64[:, ::1], bool[::1], int64[::1], int32[:, :, ::1]"),
-    ("boundary_trimming", "boundary_trimming", "_stale_regions", "bool[::1], int32[::1], int32[::1], int64[::1], int64"),
-    ("boundary_trimming", "boundary_trimming", "_refresh_states", "bool[::1], int32[::1], int32[::1], int8[::1], int64[::1], float64[:, ::1], int32[:, ::1], int32[::1], int32[::1], float64[:, ::1], bool[::1], float64"),
+    ("boundary_trimming", "region_noise", "_face_states", "int64[::1], float64[:, ::1], int32[:, ::1], int32[::1], int32[::1], float64[:, ::1], bool[::1], float64"),
+    ("boundary_trimming", "region_noise", "_noise_kernel", "int64[::1], int8[::1], int64"),
+    ("boundary_trimming", "region_noise", "_region_normals_kernel", "int64[::1], float64[:, ::1], float64[::1], int64"),
+    ("boundary_trimming", "trimming_pass", "_trim_pass", "int8[::1], float64[:, ::1], float64[:, ::1], int64[:, ::1], int64[::1], int32[:, ::1], int32[::1], int32[::1], int64[::1], int32[::1], int32[::1], float64[::1], int32[:, ::1], int64[::1], int64[::1], int64[::1], int64[:, ::1], bool[::1], bool[::1], int64[:, :, ::1], int64[::1], int64[::1], bool[::1], bool[::1], int64[::1], int64[::1], int64, float64, bool[::1], int64[::1], int32[::1], int32[::1], int32[::1], int64[::1], int64[::1], int64[::1], int64[::1], int64[::1], int64[::1], int32[::1], int32[::1], int64[::1], int64[::1], float64[::1], int64[:, ::1], float64[::1], int64[::1], int32[:, :, ::1], int32[:, ::1], int32[::1], int64[::1], int64[::1], bool[::1], int64[:, ::1], bool[::1], int64[::1], int32[:, :, ::1]"),
+    ("boundary_trimming", "region_noise", "_stale_regions", "bool[::1], int32[::1], int32[::1], int64[::1], int64"),
+    ("boundary_trimming", "region_noise", "_refresh_states", "bool[::1], int32[::1], int32[::1], int8[::1], int64[::1], float64[:, ::1], int32[:, ::1], int32[::1], int32[::1], float64[:, ::1], bool[::1], float64"),
     ("boundary_trimming", "boundary_trimming", "_candidate_edges", "int64[::1], bool[::1], int64[::1], int32[::1], int64"),
-    ("boundary_trimming", "boundary_trimming", "_update_region_stats", "bool[::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], int8[::1], int8[::1], float64[:, ::1]"),
+    ("boundary_trimming", "region_noise", "_update_region_stats", "bool[::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], int8[::1], int8[::1], float64[:, ::1]"),
     ("common", "labels", "_split_kernel", "int64[::1], int32[:, ::1]"),
     ("common", "pipeline", "_oriented_statistics", "float64[:, ::1], float64[::1], bool[::1], int64[::1], int64"),
     ("statistics", "stats", "_summary", "float64[:, ::1], int64[:, ::1], int32[:, ::1], int32[::1], int32[:, ::1], int32[::1], int32[::1], int32[:, ::1]"),
+    ("pictures", "boundary_network", "_vertex_adjacency", "int32[:, ::1], int64"),
+    ("pictures", "html_viewer", "_encode_triangles", "int64[::1], int64"),
+    ("pictures", "render", "_raster", "float64[::1], float64[::1], float64[::1], int64[:, ::1], int64, int64"),
+    ("pictures", "render", "_lines", "uint8[:, :, ::1], float64[:, ::1], float64[::1], float64[::1], float64[::1], int64[:, ::1], float64, int64, uint8[::1]"),
 )
 
 _started = {"done": False}

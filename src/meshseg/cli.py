@@ -1,4 +1,4 @@
-"""The ``meshseg`` command line: ``segment``, ``info``, ``demo``, ``evaluate``.
+"""The ``meshseg`` command line: ``segment``, ``simplify``, ``info``, ``demo``, ``evaluate``.
 
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
@@ -24,8 +24,9 @@ NORMAL_FILTERS = ("bilateral", "guided")
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified", "html", "png")
 DEFAULT_FORMATS = ("seg", "ply", "json")
+DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
 _STAGE_TITLE = {
@@ -72,6 +73,25 @@ def _whole_number(minimum):
         return value
 
     return parse
+
+
+def _png_size(text):
+    from .render import parse_size
+
+    try:
+        return parse_size(text)
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _view(text):
+    from .render import parse_view
+
+    try:
+        parse_view(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _formats(text):
@@ -128,6 +148,25 @@ def build_parser():
     p.set_defaults(handler=_cmd_segment)
 
     p = sub.add_parser(
+        "simplify", parents=[common],
+        help="segment a mesh and write a light mesh whose planar regions are few large triangles",
+        description=(
+            "Segment INPUT, replace every planar region by a triangulation of its "
+            "boundary corners (non-planar regions keep their triangles) and write "
+            "OUTPUT (.ply .obj .stl .glb, region colours where the format has them)."
+        ),
+    )
+    _add_segment_args(p, outputs=False)
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT",
+                   help="output mesh file (.ply .obj .stl .glb)")
+    p.add_argument(
+        "--tolerance", type=_distance, default=None, metavar="D",
+        help="largest plane-fit distance of a planar region and largest vertex move "
+        "(default: from the mesh's measured noise, see docs/ALGORITHM.md)",
+    )
+    p.set_defaults(handler=_cmd_simplify)
+
+    p = sub.add_parser(
         "info", parents=[common],
         help="what meshseg sees in a mesh file (no segmentation)",
         description=(
@@ -175,9 +214,12 @@ def build_parser():
     return parser
 
 
-def _add_segment_args(p):
+def _add_segment_args(p, *, outputs=True):
+    """The segment options; with `outputs`, also ``--outdir``, ``--format`` and ``--stages``."""
     p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf); never modified")
-    p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
+    if outputs:
+        p.add_argument("-o", "--outdir", default=".",
+                       help="directory for the outputs, created if needed (default: .)")
     g = p.add_argument_group("noisy input")
     g.add_argument(
         "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
@@ -233,16 +275,29 @@ def _add_segment_args(p):
         "--unoriented", action="store_true",
         help="treat normals as lines (|cos|), for inconsistently wound meshes",
     )
-    g.add_argument(
-        "--format", dest="formats", action="append", type=_formats, metavar="LIST",
-        help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
-        "group per region), glb, npz (labels of every stage), edges (boundary "
-        "polylines: edges.obj and edges.ply), or all (default: seg,ply,json)",
-    )
-    g.add_argument(
-        "--stages", action="store_true",
-        help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
-    )
+    if outputs:
+        g.add_argument(
+            "--format", dest="formats", action="append", type=_formats, metavar="LIST",
+            help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
+            "group per region), glb, npz (labels of every stage), edges (boundary "
+            "polylines: edges.obj and edges.ply), simplified (STEM.simplified.ply, see "
+            "'meshseg simplify'), html (interactive viewer, one offline "
+            "page), png (picture), or all (default: seg,ply,json)",
+        )
+        g.add_argument(
+            "--stages", action="store_true",
+            help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...; "
+            "and STEM.stageN.png with --format png)",
+        )
+        g.add_argument(
+            "--png-size", type=_png_size, default=(1600, 1200), metavar="WxH",
+            help="size of the .png pictures in pixels (default: 1600x1200)",
+        )
+        g.add_argument(
+            "--view", type=_view, default="iso", metavar="VIEW",
+            help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
+            "left, right, top, bottom or X,Y,Z (default: iso, i.e. 1,1,1)",
+        )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
 
@@ -548,9 +603,8 @@ def _progress_enabled(args):
 # segment
 
 
-def _cmd_segment(args):
-    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
-    params = {
+def _segment_params(args):
+    return {
         "tri_angle": args.tri_angle,
         "lsc": args.lsc,
         "region_angle": args.region_angle,
@@ -560,6 +614,11 @@ def _cmd_segment(args):
         "normal_smoothing": args.normal_smoothing,
         "normal_filter": args.normal_filter,
     }
+
+
+def _cmd_segment(args):
+    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
+    params = _segment_params(args)
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()
     try:
@@ -573,9 +632,10 @@ def _cmd_segment(args):
         targets = _targets(outdir, stem, formats, stages)
         _clean_stale(outdir, targets)
         _check_targets(targets, [args.input], args.force)
-        _start_compile_helper(params)
+        _start_compile_helper(params, formats)
         seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status)
+        written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status,
+                             png_size=args.png_size, view=args.view)
     finally:
         status.close()
     seconds = time.perf_counter() - t0
@@ -633,10 +693,13 @@ def _input_stats(mesh, stats):
     return out
 
 
-def _start_compile_helper(params):
+def _start_compile_helper(params, formats=()):
     from .pipeline import _start_compile_helper as start
 
-    start(params["region_angle"], params["trim_angle"], extra=("statistics",))
+    extra = ["reading", "statistics"]
+    if any(f in ("html", "png") for f in formats):
+        extra.append("pictures")
+    start(params["region_angle"], params["trim_angle"], extra=extra)
 
 
 def _stages_that_run(params):
@@ -674,10 +737,11 @@ def _prepare_outdir(outdir):
 
 def _targets(outdir, stem, formats, stages):
     """(path, stage or None) for every file to write, in writing order."""
-    out = [(os.path.join(outdir, f"{stem}.{fmt}"), None) for fmt in formats]
+    suffix = {"simplified": "simplified.ply"}
+    out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
         n = _STAGE_NUMBER[name]
-        for fmt in ("seg", "ply"):
+        for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
 
@@ -713,7 +777,7 @@ def _clean_stale(outdir, targets):
     clean_stale(outdir, [p for p, _ in targets])
 
 
-def _write_set(outdir, targets, vertices, faces, seg, stats, status):
+def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=None, view=None):
     """Write `targets` as one set (`meshseg.output_set`): the report last, with its siblings' hashes."""
     from .export import _suffix, write_segmentation
     from .output_set import OutputError, OutputSet
@@ -727,7 +791,8 @@ def _write_set(outdir, targets, vertices, faces, seg, stats, status):
             tmp = out.temporary(path, suffix)
             extra = {"outputs": out.manifest()} if suffix == ".json" else {}
             try:
-                write_segmentation(tmp, vertices, faces, seg, stage=stage, mesh_stats=stats, **extra)
+                write_segmentation(tmp, vertices, faces, seg, stage=stage, mesh_stats=stats,
+                                   png_size=png_size, view=view, **extra)
             except OutputError:
                 raise
             except OSError as exc:
@@ -750,6 +815,56 @@ def _summary(label, seg, seconds, written, outdir):
         f"in {seconds:.2f} s; wrote {len(written)} file{'' if len(written) == 1 else 's'} "
         f"to {where}{os.sep}: {names}"
     )
+
+
+# ----------------------------------------------------------------------------
+# simplify
+
+
+def _distance(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a distance, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite distance >= 0, got {text}")
+    return value
+
+
+def _cmd_simplify(args):
+    from .export import MESH_SUFFIXES, write_mesh
+    from .io import read_mesh
+    from .simplify import simplify
+
+    out = args.output
+    suffix = os.path.splitext(out)[1].lower()
+    if suffix not in MESH_SUFFIXES:
+        raise CommandError(f"{out}: unsupported output format '{suffix}' (supported: {', '.join(MESH_SUFFIXES)})")
+    status = _Status(_progress_enabled(args))
+    t0 = time.perf_counter()
+    try:
+        status.set(f"reading {args.input}")
+        mesh = read_mesh(args.input)
+        outdir = os.path.dirname(os.path.abspath(out))
+        if not os.path.isdir(outdir):
+            raise CommandError(f"{out}: output directory {outdir} does not exist")
+        _check_targets([(out, None)], [args.input], args.force)
+        seg, _ = _segment_mesh(mesh, _segment_params(args), status)
+        status.set(f"simplifying {seg.n_regions:,} regions")
+        res = simplify(mesh.vertices, mesh.faces, seg, tolerance=args.tolerance)
+        status.set(f"writing {out}")
+        write_mesh(out, res.vertices, res.faces, res.labels)
+    finally:
+        status.close()
+    seconds = time.perf_counter() - t0
+    kept = f", {res.n_untriangulable:,} kept as they were" if res.n_untriangulable else ""
+    _print(
+        f"{args.input}: {res.input_faces:,} -> {res.faces.shape[0]:,} triangles "
+        f"({res.vertices.shape[0]:,} vertices), {res.n_regions:,} regions "
+        f"({int(res.planar.sum()):,} planar{kept}), largest distance {res.max_distance:.3g} "
+        f"(tolerance {res.tolerance:.3g}) in {seconds:.2f} s; wrote {out}"
+    )
+    return 0
 
 
 # ----------------------------------------------------------------------------
@@ -829,11 +944,11 @@ def _cmd_demo(args):
             ("featuretype", "featuretype.STL (CAD, MIT)", cad.vertices, cad.faces, cad),
         ]
         targets = {
-            key: _targets(outdir, key, DEFAULT_FORMATS, stages) for key, *_ in models
+            key: _targets(outdir, key, DEMO_FORMATS, stages) for key, *_ in models
         }
         _clean_stale(outdir, [t for ts in targets.values() for t in ts])
         _check_targets([t for ts in targets.values() for t in ts], [], args.force)
-        _start_compile_helper(params)
+        _start_compile_helper(params, DEMO_FORMATS)
         rows, written = [], []
         for key, title, vv, ff, mesh in models:
             status.set(f"segmenting {title}: {ff.shape[0]:,} triangles")
@@ -859,6 +974,10 @@ def _cmd_demo(args):
         f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
         "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
     )
+    _print_block([
+        "pictures and viewers (open the .html files in a browser, offline):",
+        *(f"  {path}" for path in written if path.endswith((".html", ".png"))),
+    ])
     return 0
 
 
