@@ -38,6 +38,13 @@ def command(*args, **kwargs):
     return subprocess.run([sys.executable, "-m", "meshseg", *map(os.fspath, args)], env=env, **kwargs)
 
 
+def without_notice(err):
+    """stderr without the one-time "compiling kernels on first use" line (cold caches only)."""
+    if isinstance(err, bytes):
+        err = err.decode("utf-8", "replace")
+    return "".join(ln for ln in err.splitlines(True) if not ln.startswith("meshseg: compiling kernels"))
+
+
 def leftovers(directory):
     return sorted(n for n in os.listdir(directory) if n.startswith(".") and n not in (".", ".."))
 
@@ -88,7 +95,8 @@ def test_kill_9_during_force_rewrites_leaves_complete_old_or_new_sets(tmp_path):
     out = tmp_path / "out"
     mesh = src / "part.stl"
     shutil.copy(PART, mesh)
-    args = ["segment", str(mesh), "-o", str(out), "--force", "--format", "all", "--stages"]
+    args = ["segment", str(mesh), "-o", str(out), "--force", "--format", "seg,ply,json,obj,glb,npz,edges",
+            "--stages"]
 
     def rewrite(angle):
         """A forked copy of this process (kernels loaded) runs the command: its pid."""
@@ -197,7 +205,7 @@ def test_a_full_disk_names_the_file_and_keeps_the_old_set(tmp_path):
         done = command("segment", src, "-o", out, "--force", capture_output=True, text=True,
                        preexec_fn=preexec)
         assert done.returncode == 1
-        lines = done.stderr.splitlines()
+        lines = without_notice(done.stderr).splitlines()
         assert len(lines) == 1, done.stderr
         reason = "No space left on device" if mounted else "File too large"
         assert lines[0].startswith(f"meshseg: error: {out}{os.sep}part.") and lines[0].endswith(reason), lines
@@ -266,7 +274,7 @@ def test_closed_stdout_still_writes_the_files_and_exits_0(tmp_path):
     done = command("segment", PART, "-o", tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                    preexec_fn=close_stdout)
     assert done.returncode == 0
-    assert done.stderr == b""
+    assert without_notice(done.stderr) == ""
     assert verify_set(tmp_path / "featuretype.json") == []
 
 
@@ -278,7 +286,7 @@ def test_a_broken_pipe_on_stdout_is_not_an_error(tmp_path):
     finally:
         os.close(w)
     assert done.returncode == 0
-    assert done.stderr == b""
+    assert without_notice(done.stderr) == ""
     assert verify_set(tmp_path / "featuretype.json") == []
 
 
@@ -292,7 +300,7 @@ def test_numpy_runtime_warnings_never_reach_stderr(capsys, tmp_path):
         code = cli.main(["segment", str(src), "-o", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 0
-    assert err == ""
+    assert without_notice(err) == ""
 
 
 # ----------------------------------------------------------------------------
@@ -307,6 +315,7 @@ def test_hostile_names_reach_the_terminal_escaped_on_one_line(capsys, tmp_path):
     src.write_text("this is not a mesh\n")
     code = cli.main(["segment", str(src), "-o", str(tmp_path / "out")])
     out, err = capsys.readouterr()
+    err = without_notice(err)
     assert code == 1
     assert err.count("\n") == 1 and err.endswith("\n")
     for raw in ("\x1b", "\r", "\x07", "\u202e", "\x7f"):

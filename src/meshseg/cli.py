@@ -3,8 +3,11 @@
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
 naming the file and the problem, exit status 2 for usage errors, 1 for
-input/output errors, 130 when interrupted, and a traceback only with
-``--debug``.
+input/output errors, 130 when interrupted (Ctrl-C, quietly), and a
+traceback only with ``--debug``. Every message is escaped
+(`meshseg.terminal`), warnings of other libraries are not shown, a closed
+or broken stdout is not an error (status 0 once the files are written), and
+each input's outputs are replaced as one set (`meshseg.output_set`).
 """
 
 from __future__ import annotations
