@@ -1,4 +1,4 @@
-"""The ``meshseg`` command line: ``segment``, ``simplify``, ``info``, ``demo``, ``evaluate``.
+"""The ``meshseg`` command line: ``segment``, ``simplify``, ``info``, ``demo``, ``evaluate``, ``batch``.
 
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
@@ -27,10 +27,13 @@ NORMAL_FILTERS = ("bilateral", "guided")
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified", "html", "png")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified", "html", "png",
+           "surfaces.csv")
 DEFAULT_FORMATS = ("seg", "ply", "json")
 DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
-_FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "all": FORMATS}
+# "all" is every format of the segmentation itself; the surface table is asked for by name
+_FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "surfaces": ("surfaces.csv",),
+                   "all": tuple(f for f in FORMATS if f != "surfaces.csv")}
 _STAGE_NUMBER = {"triangle_merging": 1, "region_merging": 2, "boundary_trimming": 3}
 _STAGE_TITLE = {
     "triangle_merging": "triangle merging",
@@ -214,6 +217,24 @@ def build_parser():
     p.add_argument("ground_truths", metavar="GROUNDTRUTH", nargs="+", help="reference .seg file(s)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON")
     p.set_defaults(handler=_cmd_evaluate)
+
+    p = sub.add_parser(
+        "batch", parents=[common],
+        help="segment every mesh of folders, patterns or lists, on a local or Dask cluster",
+        description=(
+            "Segment every INPUT file as 'meshseg segment' would, with the same options, "
+            "writing each file's outputs under OUTDIR in its relative folder, on a local "
+            "cluster of -j single-threaded worker processes or the Dask cluster at "
+            "--scheduler. One record per file goes to OUTDIR/meshseg-batch.jsonl as it "
+            "ends (ok, error, timeout or crashed); --resume finishes an interrupted batch. "
+            "Exit status 1 when some file is not ok."
+        ),
+    )
+    _add_segment_args(p)
+    from .batching import add_arguments as _add_batch_args
+
+    _add_batch_args(p)
+    p.set_defaults(handler=_cmd_batch)
     return parser
 
 
@@ -285,7 +306,8 @@ def _add_segment_args(p, *, outputs=True):
             "group per region), glb, npz (labels of every stage), edges (boundary "
             "polylines: edges.obj and edges.ply), simplified (STEM.simplified.ply, see "
             "'meshseg simplify'), html (interactive viewer, one offline "
-            "page), png (picture), or all (default: seg,ply,json)",
+            "page), png (picture), surfaces (STEM.surfaces.csv: the fitted surface of every "
+            "region), or all (all but surfaces) (default: seg,ply,json)",
         )
         g.add_argument(
             "--stages", action="store_true",
@@ -620,30 +642,41 @@ def _segment_params(args):
 
 
 def _cmd_segment(args):
-    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
-    params = _segment_params(args)
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()
     try:
-        from .io import read_mesh
-
-        status.set(f"reading {args.input}")
-        mesh = read_mesh(args.input)
-        stem = _stem(args.input)
-        outdir = _prepare_outdir(args.outdir)
-        stages = _stages_that_run(params) if args.stages else ()
-        targets = _targets(outdir, stem, formats, stages)
-        _clean_stale(outdir, targets)
-        _check_targets(targets, [args.input], args.force)
-        _start_compile_helper(params, formats)
-        seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status,
-                             png_size=args.png_size, view=args.view)
+        seg, written, outdir = _segment_and_write(args, status)
     finally:
         status.close()
     seconds = time.perf_counter() - t0
     _print(_summary(args.input, seg, seconds, written, outdir))
     return 0
+
+
+def _segment_and_write(args, status):
+    """Read ``args.input``, segment it with `args`' options and write the outputs.
+
+    What ``meshseg segment`` does for one file, without the printing; ``meshseg
+    batch`` calls it for every file with ``input``, ``outdir`` and ``force``
+    replaced. Returns ``(seg, written paths, outdir)``.
+    """
+    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
+    params = _segment_params(args)
+    from .io import read_mesh
+
+    status.set(f"reading {args.input}")
+    mesh = read_mesh(args.input)
+    stem = _stem(args.input)
+    outdir = _prepare_outdir(args.outdir)
+    stages = _stages_that_run(params) if args.stages else ()
+    targets = _targets(outdir, stem, formats, stages)
+    _clean_stale(outdir, targets)
+    _check_targets(targets, [args.input], args.force)
+    _start_compile_helper(params, formats)
+    seg, stats = _segment_mesh(mesh, params, status)
+    written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status,
+                         png_size=args.png_size, view=args.view)
+    return seg, written, outdir
 
 
 def _print(text):
@@ -813,11 +846,20 @@ def _summary(label, seg, seconds, written, outdir):
     )
     names = ", ".join(os.path.basename(p) for p in written)
     where = os.path.normpath(outdir)
+    # the surfaces are named when a written file needed them (json, surfaces.csv)
+    surf = seg.__dict__.get("surfaces")
+    kinds = f"; {surf.summary()}" if surf is not None else ""
     return (
-        f"{label}: {seg.n_regions:,} regions ({counts}) from {seg.n_faces:,} triangles "
+        f"{label}: {seg.n_regions:,} regions ({counts}{kinds}) from {seg.n_faces:,} triangles "
         f"in {seconds:.2f} s; wrote {len(written)} file{'' if len(written) == 1 else 's'} "
         f"to {where}{os.sep}: {names}"
     )
+
+
+def _cmd_batch(args):
+    from .batching import run_command
+
+    return run_command(args)
 
 
 # ----------------------------------------------------------------------------
