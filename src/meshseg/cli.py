@@ -31,6 +31,7 @@ FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", 
            "surfaces.csv")
 DEFAULT_FORMATS = ("seg", "ply", "json")
 DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
+DEMO_PNG_SIZE = (800, 600)
 # "all" is every format of the segmentation itself; the surface table is asked for by name
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "surfaces": ("surfaces.csv",),
                    "all": tuple(f for f in FORMATS if f != "surfaces.csv")}
@@ -321,7 +322,8 @@ def _add_segment_args(p, *, outputs=True):
         g.add_argument(
             "--view", type=_view, default="iso", metavar="VIEW",
             help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
-            "left, right, top, bottom or X,Y,Z (default: iso, i.e. 1,1,1)",
+            "left, right, top, bottom or X,Y,Z, written --view=-1,-1,1 when it starts with a "
+        "minus (default: iso, i.e. 1,1,1)",
         )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
@@ -1005,7 +1007,7 @@ def _cmd_demo(args):
                 stats = _input_stats(mesh, stats)
             else:
                 stats = {"path": None, "generator": "meshseg.demo.noisy_icosahedron()", **stats}
-            written += _write_set(outdir, targets[key], vv, ff, seg, stats, status)
+            written += _write_set(outdir, targets[key], vv, ff, seg, stats, status, png_size=DEMO_PNG_SIZE)
             rows.append((title, ff.shape[0], seg, sum(seg.stage_seconds.values())))
     finally:
         status.close()
