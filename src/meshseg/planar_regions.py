@@ -361,7 +361,8 @@ def _triangulate_region(r, region_loops, kept, rep, pos, normal):
     u /= np.linalg.norm(u)
     w = np.cross(normal, u)
     ids = np.concatenate(rings)
-    p3 = pos[ids]
+    origin = pos[ids].mean(axis=0)  # plane coordinates about the region, for precision
+    p3 = pos[ids] - origin
     p2 = np.stack([p3 @ u, p3 @ w], axis=1)
     ends = np.cumsum([x.size for x in rings])
     areas = []
@@ -375,7 +376,7 @@ def _triangulate_region(r, region_loops, kept, rep, pos, normal):
         order = [outer] + [i for i in range(len(rings)) if i != outer]
         rings = [rings[i] for i in order]
         ids = np.concatenate(rings)
-        p3 = pos[ids]
+        p3 = pos[ids] - origin
         p2 = np.stack([p3 @ u, p3 @ w], axis=1)
         ends = np.cumsum([x.size for x in rings])
     tri = triangulate_polygon(p2, ends)

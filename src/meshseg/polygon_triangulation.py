@@ -149,14 +149,18 @@ def _orient(p, tri):
 def _insert_missing(p, tri, missing, starts, ends):
     """Put back loop vertices earcut dropped (they lie on an output boundary
     edge between their loop neighbours): split the triangle of that edge."""
-    tri = [list(t) for t in tri]
+    tri = [list(t) for t in tri.tolist()]
+    owner = {}  # directed edge -> triangle index
+    for i, t in enumerate(tri):
+        for j in range(3):
+            owner[(t[j], t[(j + 1) % 3])] = i
+    used = np.zeros(p.shape[0], dtype=bool)
+    used[np.asarray(tri, dtype=np.int64).ravel()] = True
     for q in missing.tolist():
         # The dropped vertex lies on the edge between the nearest used
         # vertices before and after it along its loop.
         r = int(np.searchsorted(ends, q, side="right"))
         s, e = int(starts[r]), int(ends[r])
-        used = np.zeros(p.shape[0], dtype=bool)
-        used[np.asarray(tri).ravel()] = True
         length = e - s
         a = b = -1
         for d in range(1, length):
@@ -169,23 +173,22 @@ def _insert_missing(p, tri, missing, starts, ends):
             if used[x]:
                 b = x
                 break
-        if a < 0 or b < 0 or a == b:
+        if a < 0 or b < 0 or a == b or (a, b) not in owner:
             return None
-        # The triangle with the directed edge a -> b (counter-clockwise loop order).
-        hit = -1
-        for i, t in enumerate(tri):
-            for j in range(3):
-                if t[j] == a and t[(j + 1) % 3] == b:
-                    hit, jj = i, j
-                    break
-            if hit >= 0:
-                break
-        if hit < 0:
-            return None
-        t = tri[hit]
-        c = t[(jj + 2) % 3]
-        tri[hit] = [a, q, c]
+        i = owner.pop((a, b))
+        t = tri[i]
+        j = t.index(a)
+        c = t[(j + 2) % 3]
+        tri[i] = [a, q, c]
         tri.append([q, b, c])
+        k = len(tri) - 1
+        owner[(a, q)] = i
+        owner[(q, c)] = i
+        owner[(c, a)] = i
+        owner[(q, b)] = k
+        owner[(b, c)] = k
+        owner[(c, q)] = k
+        used[q] = True
     return np.asarray(tri, dtype=np.int64)
 
 
@@ -195,22 +198,31 @@ def _edges_cross(p, starts, ends):
     b_idx = a_idx + 1
     for s, e in zip(starts, ends):
         b_idx[e - 1] = s
+    # edges sorted by their smallest x: an edge can only meet the ones after
+    # it whose smallest x is at most its largest
+    order = np.argsort(np.minimum(p[a_idx, 0], p[b_idx, 0]), kind="stable")
+    a_idx, b_idx = a_idx[order], b_idx[order]
     a, b = p[a_idx], p[b_idx]
     lo = np.minimum(a, b)
     hi = np.maximum(a, b)
     n = a.shape[0]
     scale = float(np.abs(p).max()) or 1.0
     eps = 1e-12 * scale * scale
+    stop = np.searchsorted(lo[:, 0], hi[:, 0], side="right")
     for i0 in range(0, n, 256):
         i1 = min(n, i0 + 256)
+        j1 = int(stop[i0:i1].max())
+        if j1 <= i0 + 1:
+            continue
         ai, bi = a[i0:i1, None], b[i0:i1, None]
-        # candidate pairs by bounding boxes, j > i
-        over = (lo[None, :, 0] <= hi[i0:i1, None, 0]) & (hi[None, :, 0] >= lo[i0:i1, None, 0])
-        over &= (lo[None, :, 1] <= hi[i0:i1, None, 1]) & (hi[None, :, 1] >= lo[i0:i1, None, 1])
-        over &= np.arange(n)[None, :] > np.arange(i0, i1)[:, None]
+        lw, hw = lo[i0:j1], hi[i0:j1]
+        over = (lw[None, :, 0] <= hi[i0:i1, None, 0]) & (hw[None, :, 0] >= lo[i0:i1, None, 0])
+        over &= (lw[None, :, 1] <= hi[i0:i1, None, 1]) & (hw[None, :, 1] >= lo[i0:i1, None, 1])
+        over &= np.arange(i0, j1)[None, :] > np.arange(i0, i1)[:, None]
         ii, jj = np.nonzero(over)
         if ii.size == 0:
             continue
+        jj = jj + i0
         gi = ii + i0
         shares = (a_idx[gi] == a_idx[jj]) | (a_idx[gi] == b_idx[jj]) | (b_idx[gi] == a_idx[jj]) | (
             b_idx[gi] == b_idx[jj])
