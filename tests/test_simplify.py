@@ -415,13 +415,14 @@ def test_douglas_peucker_kernel_equals_the_recursive_rule(seed, nseq, tol):
     off = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
     verts = rng.integers(0, 60, off[-1]).astype(np.int64)
     forced = rng.random(off[-1]) < 0.1
-    got = douglas_peucker(pts, off, verts, tol, forced.copy())
+    tols = np.full(nseq, tol) * rng.integers(0, 3, nseq)
+    got = douglas_peucker(pts, off, verts, tols, forced.copy())
     for c in range(nseq):
         s, e = off[c], off[c + 1]
         if e - s < 2:
             assert got[s:e].tolist() == forced[s:e].tolist()
             continue
-        ref = _dp_reference(pts, verts[s:e], tol, np.flatnonzero(forced[s:e]).tolist())
+        ref = _dp_reference(pts, verts[s:e], tols[c], np.flatnonzero(forced[s:e]).tolist())
         assert set(np.flatnonzero(got[s:e]).tolist()) == ref
 
 
@@ -454,11 +455,13 @@ def test_region_moment_kernels_equal_numpy(seed, k):
         np.testing.assert_allclose(ns[r], (areas[sel, None] * normals[sel]).sum(0), atol=1e-12)
     n = rng.normal(size=(k, 3))
     d = rng.normal(size=k)
-    got = _region_max_distance(v, f, lab, n, d, k)
+    got, sq = _region_max_distance(v, f, lab, n, d, areas, k)
     for r in range(k):
         sel = f[lab == r].ravel()
-        ref = np.abs(v[sel] @ n[r] - d[r]).max() if sel.size else 0.0
-        assert got[r] == pytest.approx(ref, abs=1e-12)
+        dist = np.abs(v[sel] @ n[r] - d[r])
+        assert got[r] == pytest.approx(dist.max() if sel.size else 0.0, abs=1e-12)
+        w = np.repeat(areas[lab == r] / 3, 3)
+        assert sq[r] == pytest.approx(float((w * dist**2).sum()), abs=1e-12)
 
 
 # ---------------------------------------------------------------------------

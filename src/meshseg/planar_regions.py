@@ -9,7 +9,15 @@ from numba import njit
 from meshseg.boundary_network import boundary_network
 from meshseg.geometry import face_geometry
 from meshseg.polygon_triangulation import triangulate_polygon
-from meshseg.simplify import MIN_EIGEN, Simplification, default_tolerance, douglas_peucker, noise_of
+from meshseg.simplify import (
+    MIN_EIGEN,
+    PLANAR_RMS,
+    TOLERANCE_FLOOR,
+    Simplification,
+    default_tolerance,
+    douglas_peucker,
+    noise_of,
+)
 
 __all__ = ["simplify_regions", "fit_planes"]
 
@@ -19,10 +27,11 @@ def fit_planes(v, f, lab, k, areas, normals):
 
     The fit weights each triangle's corners by a third of its area.
     Returns ``(normal (k, 3), offset (k,), area (k,), normal_sum (k,),
-    max_distance (k,))``: the unit normal (oriented along the area-weighted
-    normal sum), ``normal . x = offset`` on the plane, the region's area,
-    the length of its area-weighted normal sum and the largest distance of
-    its vertices to the plane.
+    max_distance (k,), rms_distance (k,))``: the unit normal (oriented along
+    the area-weighted normal sum), ``normal . x = offset`` on the plane, the
+    region's area, the length of its area-weighted normal sum, the largest
+    distance of its vertices to the plane and the root-mean-square distance
+    (corners weighted as in the fit).
     """
     origin = v.mean(axis=0) if v.shape[0] else np.zeros(3)
     area, s1, s2, ns = _region_moments(v, f, lab, areas, normals, origin, k)
@@ -34,8 +43,9 @@ def fit_planes(v, f, lab, k, areas, normals):
     flip = np.einsum("ij,ij->i", n, ns) < 0
     n[flip] *= -1
     d = np.einsum("ij,ij->i", n, c + origin)
-    maxd = _region_max_distance(v, f, lab, n, d, k)
-    return n, d, area, np.linalg.norm(ns, axis=1), maxd
+    maxd, sq = _region_max_distance(v, f, lab, n, d, areas, k)
+    rms = np.sqrt(sq / safe)
+    return n, d, area, np.linalg.norm(ns, axis=1), maxd, rms
 
 
 @njit(cache=True)
@@ -75,17 +85,26 @@ def _region_moments(v, f, lab, areas, normals, origin, k):
 
 
 @njit(cache=True)
-def _region_max_distance(v, f, lab, n, d, k):
-    """Largest distance of a region's vertices to its plane ``n . x = d``."""
+def _region_max_distance(v, f, lab, n, d, areas, k):
+    """Largest distance of a region's vertices to its plane ``n . x = d``,
+    and the sum of squared corner distances weighted by a third of the
+    triangle's area."""
     out = np.zeros(k)
+    sq = np.zeros(k)
     for t in range(f.shape[0]):
         r = lab[t]
+        w = areas[t] / 3.0
         for c in range(3):
             x = f[t, c]
             dist = abs(n[r, 0] * v[x, 0] + n[r, 1] * v[x, 1] + n[r, 2] * v[x, 2] - d[r])
+            sq[r] += w * dist * dist
             if dist > out[r]:
                 out[r] = dist
-    return out
+    return out, sq
+
+
+def _diagonal(v):
+    return float(np.linalg.norm(v.max(0) - v.min(0))) if v.shape[0] else 0.0
 
 
 def _region_loops(f, lab, topo, k, n):
@@ -189,9 +208,10 @@ def simplify_regions(v, f, lab, topo, tolerance):
     net = boundary_network(v, f, lab, topology=topo)
     noise = noise_of(v, f, topo, net.chain_vertices, normals, areas)
     tol = default_tolerance(v, noise) if tolerance is None else tolerance
-    pn, pd, parea, nsum, maxd = fit_planes(v, f, lab, k, areas, normals)
+    pn, pd, parea, nsum, maxd, rms = fit_planes(v, f, lab, k, areas, normals)
     present = np.bincount(lab, minlength=k) > 0
-    planar = present & (parea > 0) & (nsum >= 0.5 * parea) & (maxd <= tol)
+    rms_limit = tol if tolerance is not None else max(PLANAR_RMS * noise, TOLERANCE_FLOOR * _diagonal(v))
+    planar = present & (parea > 0) & (nsum >= 0.5 * parea) & (maxd <= tol) & (rms <= rms_limit)
     loops, bad = _region_loops(f, lab, topo, k, n)
     coff, cverts, cpair = net.chain_offsets, net.chain_vertices, net.chain_regions
     nc = cpair.shape[0]
@@ -213,15 +233,17 @@ def simplify_regions(v, f, lab, topo, tolerance):
     closed = net.chain_closed
 
     simp = planar & ~bad
-    failed = np.zeros(k, dtype=bool)
+    level = np.zeros(k, dtype=np.int64)
     while True:
-        result = _attempt(v, f, lab, k, simp, pn, pd, tol, loops, coff, cverts, cpair, chain_of,
-                          closed, pv, pl, junction, on_border)
+        result = _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair,
+                          chain_of, closed, pv, pl, junction, on_border)
         newly = result[-1]
         if not newly.any():
             break
-        failed |= newly
-        simp &= ~newly
+        # a failed region retries with finer chains, then keeps its triangles
+        last = newly & (level >= RETRY_LEVELS)
+        level[newly & ~last] += 1
+        simp &= ~last
     out_v, out_f, out_l, move = result[:4]
     return Simplification(
         vertices=out_v,
@@ -238,14 +260,20 @@ def simplify_regions(v, f, lab, topo, tolerance):
     )
 
 
-def _attempt(v, f, lab, k, simp, pn, pd, tol, loops, coff, cverts, cpair, chain_of, closed, pv, pl,
-             junction, on_border):
-    """One round of rules 3-5 for the regions `simp`; the last item flags the
-    regions that failed (empty when the output is final)."""
+RETRY_LEVELS = 3
+"""A region that fails is tried again with its chains simplified to a quarter of
+the tolerance, then a sixteenth, then not at all (and its vertices unmoved),
+before it keeps its triangles."""
+
+
+def _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair, chain_of, closed,
+             pv, pl, junction, on_border):
+    """One round of rules 3-5 for the regions `simp` at their retry `level`;
+    the last item flags the regions that failed (none when the output is final)."""
     n = v.shape[0]
     # rule 3: movable boundary vertices (every region around them simplified)
     nonsimp = np.zeros(n, dtype=bool)
-    nonsimp[pv[~simp[pl]]] = True
+    nonsimp[pv[~simp[pl] | (level[pl] >= RETRY_LEVELS)]] = True
     touched = np.zeros(n, dtype=bool)
     touched[pv] = True
     movable = touched & ~nonsimp
@@ -269,10 +297,25 @@ def _attempt(v, f, lab, k, simp, pn, pd, tol, loops, coff, cverts, cpair, chain_
         s, e = coff[c], coff[c + 1]
         d = np.linalg.norm(pos[cverts[s:e]] - pos[cverts[s]], axis=1)
         keep[s + int(np.argmax(d))] = True
-    keep = douglas_peucker(pos, coff, cverts, float(tol), keep)
+    lv = np.zeros(cpair.shape[0], dtype=np.int64)
+    for side in range(2):
+        r = cpair[:, side]
+        lv = np.maximum(lv, np.where(r >= 0, level[np.maximum(r, 0)], 0))
+    chain_tol = np.where(lv >= RETRY_LEVELS, 0.0, tol / 4.0 ** lv)
+    keep = douglas_peucker(pos, coff, cverts, chain_tol, keep)
     kept = np.zeros(n, dtype=bool)
     kept[cverts[keep]] = True
     kept[junction] = True
+    # a loop needs 3 kept vertices: keep its vertex farthest from the kept
+    # ones until it has (the flag is the vertex's, so both regions beside
+    # the chain see it)
+    for r in np.flatnonzero(simp):
+        for loop in loops[r]:
+            while 0 < np.count_nonzero(kept[loop]) < 3 and not kept[loop].all():
+                kp = pos[loop[kept[loop]]]
+                d = np.linalg.norm(pos[loop][:, None] - kp[None], axis=2).min(axis=1)
+                d[kept[loop]] = -1.0
+                kept[loop[int(np.argmax(d))]] = True
     # junctions joined by a chain reduced to one segment become one vertex
     rep = np.arange(n)
     cand = []

@@ -11,9 +11,12 @@ simplification") states the rules; in short:
    deviation from the distance of every region-interior vertex to the
    least-squares plane of its neighbours.
 2. **Planar regions.** A region is planar when its area-weighted normal
-   sum is at least half its area (not folded) and every vertex of it lies
+   sum is at least half its area (not folded), every vertex of it lies
    within ``tolerance`` of its least-squares plane (area-weighted fit of
-   its triangles' corners).
+   its triangles' corners) and, with the default tolerance, the
+   root-mean-square distance is at most ``PLANAR_RMS * noise`` (or the
+   floor): noise spreads a plane's vertices by about ``noise``, a curved
+   surface by its sagitta.
 3. **Vertex moves.** A boundary vertex all of whose regions are planar
    moves to the least-squares point of its regions' planes nearest to it
    (minimum-norm solution, directions in which the planes do not constrain
@@ -49,6 +52,9 @@ TOLERANCE_NOISE = 15.0
 """Default tolerance in units of the measured vertex noise (`mesh_noise`)."""
 TOLERANCE_FLOOR = 1e-7
 """Smallest default tolerance, as a fraction of the bounding-box diagonal."""
+PLANAR_RMS = 2.0
+"""With the default tolerance, a planar region's root-mean-square plane distance
+is at most this many times the measured noise (or the floor)."""
 MIN_EIGEN = 0.0076
 """Plane-normal matrix eigenvalues below this (planes within ~5 degrees) leave the vertex free."""
 
@@ -231,7 +237,7 @@ def douglas_peucker(points, off, verts, tol, keep):
     Sequence ``c`` is ``verts[off[c]:off[c + 1]]`` (vertex ids into
     `points`); its ends are kept. An interior position is kept when it is
     the farthest from the segment between the kept positions around it and
-    more than `tol` away (recursively). Positions where `keep` is already
+    more than ``tol[c]`` away (recursively). Positions where `keep` is already
     True stay kept and split the sequence.
     """
     stack = np.empty((verts.shape[0] + 2, 2), dtype=np.int64)
@@ -281,7 +287,7 @@ def douglas_peucker(points, off, verts, tol, keep):
                 if dist > best:
                     best = dist
                     bp = p
-            if best > tol * tol:
+            if best > tol[c] * tol[c]:
                 keep[bp] = True
                 stack[top, 0] = i
                 stack[top, 1] = bp
