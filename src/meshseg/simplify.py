@@ -8,8 +8,8 @@ simplification") states the rules; in short:
 1. **Tolerance.** ``tolerance`` (a distance) defaults to
    ``max(TOLERANCE_NOISE * noise, TOLERANCE_FLOOR * diagonal)``, ``noise``
    being `mesh_noise`: a robust estimate of the vertex noise's standard
-   deviation from the distance of every region-interior vertex to the
-   least-squares plane of its neighbours.
+   deviation from the offset of every region-interior vertex from the mean
+   of its neighbours along its normal.
 2. **Planar regions.** A region is planar when its area-weighted normal
    sum is at least half its area (not folded), every vertex of it lies
    within ``tolerance`` of its least-squares plane (area-weighted fit of
@@ -28,12 +28,16 @@ simplification") states the rules; in short:
    planar region and the mesh border) keeps its ends and the vertices the
    Douglas-Peucker rule needs to stay within ``tolerance`` of the chain (on
    the moved positions); a chain beside a non-planar region keeps all its
-   vertices (the curved region keeps its triangles, so no T-junction).
+   vertices (the curved region keeps its triangles, so no T-junction). A
+   region loop left with fewer than 3 kept vertices keeps its vertex
+   farthest from the kept ones until it has 3.
 5. **Triangulation** of each planar region's loops in its plane
    (`meshseg.polygon_triangulation`, mapbox-earcut). A region whose loops
    are refused, whose triangles do not all face along its normal, or whose
-   triangles would make an edge non-manifold or open keeps its original
-   triangles (counted in ``untriangulable``); its chains then keep all
+   triangles would make an edge non-manifold or open is tried again with
+   its chains simplified at a quarter, then a sixteenth of the tolerance,
+   then not at all (vertices unmoved); if it still fails it keeps its
+   original triangles (counted in ``untriangulable``), its chains keep all
    their vertices, and the neighbours are triangulated again.
 """
 
