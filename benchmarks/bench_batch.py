@@ -112,13 +112,12 @@ def files_of(root):
 
 
 def cluster(n):
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
+
+    from meshseg.batching import local_cluster
 
     t0 = time.perf_counter()
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        c = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                         silence_logs=50)
+    c = local_cluster(n)  # the cluster `meshseg batch -j N` starts
     client = Client(c)
     client.wait_for_workers(n)
     return c, client, time.perf_counter() - t0

@@ -71,12 +71,11 @@ def big_mesh(path):
 
 @pytest.fixture(scope="module")
 def client():
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=50)
+    from meshseg.batching import local_cluster
+
+    cluster = local_cluster(2)
     c = Client(cluster)
     yield c
     c.close()
@@ -394,3 +393,17 @@ def test_command_errors_are_one_line(tmp_path, capsys):
     code, err = run("batch", folder, "-o", out, "--tri-angle", "200")
     assert code == 2 and "--tri-angle" in err
     assert (out / LEDGER_NAME).read_text() == ""  # untouched
+
+
+def test_memory_estimate_from_headers(tmp_path):
+    from meshseg.dask_runner import BYTES_PER_TRIANGLE, estimate_triangles
+
+    stl = DATA / "featuretype.STL"  # binary: the header's count, exactly
+    assert estimate_triangles(str(stl), stl.stat().st_size) == meshseg.read_mesh(stl).n_faces == 3476
+    m = trimesh.creation.icosphere(subdivisions=3)
+    for suffix in (".ply", ".off", ".obj", ".stl"):
+        p = tmp_path / f"s{suffix}"
+        m.export(p)
+        n = estimate_triangles(str(p), p.stat().st_size)
+        assert len(m.faces) <= n <= 4 * len(m.faces), (suffix, n)  # never below, within 4x
+    assert BYTES_PER_TRIANGLE == 400

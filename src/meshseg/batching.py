@@ -41,7 +41,7 @@ import time
 
 from .ledger import LEDGER_NAME, SUMMARY_NAME, Ledger, last_records, read_ledger
 
-__all__ = ["batch", "discover", "segment_options"]
+__all__ = ["batch", "discover", "local_cluster", "segment_options"]
 
 #: Namespace fields that are not segment parameters (the command's own).
 _NOT_PARAMETERS = frozenset({
@@ -247,7 +247,7 @@ def _run(inputs, outdir, options, *, client, workers, scheduler, timeout, resume
             early.append(_record(base, path, outdir, {
                 "status": "error", "seconds": 0.0,
                 "error": f"{path}: its outputs would have the names of those of {owners[name]} "
-                         "(same folder and stem); rename one of them"}, None))
+                         "(same folder and stem); rename one of them"}, None, file_digest))
             continue
         owners[name] = path
         rec = previous.get(path)
@@ -367,6 +367,28 @@ def _record(base, path, outdir, result, worker, file_digest=None):
     }
 
 
+def local_cluster(n_workers):
+    """The local cluster of ``meshseg batch``: `n_workers` single-threaded worker processes.
+
+    With ``distributed.scheduler.allowed-failures`` = 0 (a worker's death is
+    its file's crash, never a retry elsewhere), no dashboard, and glibc's
+    malloc at its defaults: Dask's nannies set ``MALLOC_TRIM_THRESHOLD_`` =
+    65536 for their workers, which turns off glibc's adaptive mmap
+    threshold, so every array over 128 KiB is mapped and zeroed afresh;
+    segmenting takes 35-50 % longer that way (benchmarks/RESULTS.md).
+    """
+    import dask
+    from distributed import LocalCluster
+
+    config = {
+        "distributed.scheduler.allowed-failures": 0,
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    }
+    with dask.config.set(config):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=40)
+
+
 class _cluster:
     """The client to run on: the given one, one at `scheduler`, or a new local cluster."""
 
@@ -377,17 +399,13 @@ class _cluster:
     def __enter__(self):
         if self.client is not None:
             return self.client
-        import dask
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         if self.scheduler is not None:
             c = Client(self.scheduler, timeout=60)
             self._own = [c]
             return c
-        n = self.workers or _cores()
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+        cluster = local_cluster(self.workers or _cores())
         c = Client(cluster)
         self._own = [c, cluster]
         return c

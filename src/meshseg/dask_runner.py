@@ -56,6 +56,8 @@ MEMORY_SHARE = 0.8
 #: Files handed to a worker beyond one per thread, waiting there for a free thread, so
 #: that a thread never idles while its next file travels from the coordinator.
 PREFETCH = 1
+#: A batch gives up when its cluster has had no worker for this long.
+NO_WORKERS_SECONDS = 900
 DIED = "the worker {} died while processing this file (crash, out of memory or killed)"
 #: How many times a warm-up may lose its worker before the batch gives up.
 WARM_UP_DEATHS = 3
@@ -321,6 +323,7 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
     first_warm_done = False
     warm_deaths = 0
     next_info = 0.0
+    workerless_since = None
 
     def finish(r, result):
         running.pop(r.future.key, None)
@@ -411,8 +414,15 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                         continue
                     seen_workers.add(wid)
                     workers[address] = _Worker(address, wid, cur.get("nthreads"), cur.get("memory_limit"))
-            if not workers and on_idle is not None:
-                on_idle("waiting for workers")
+            if workers:
+                workerless_since = None
+            else:
+                workerless_since = workerless_since or now
+                if now - workerless_since > NO_WORKERS_SECONDS:
+                    raise RuntimeError(f"the cluster has had no workers for {NO_WORKERS_SECONDS} s; "
+                                       f"{len(queue) + len(running)} files were not run (rerun with --resume)")
+                if on_idle is not None:
+                    on_idle("waiting for workers")
         # 3. timeouts
         if timeout is not None:
             for r in [r for r in running.values() if r.started is not None and now - r.started > timeout]:
