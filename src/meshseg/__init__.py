@@ -17,6 +17,9 @@ from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_la
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .region_merging import RegionHierarchy
+from .simplify import Simplification, simplify
+from .html_viewer import show
+from .surfaces import Surfaces, fit_surfaces
 
 try:
     __version__ = version("meshseg")
@@ -29,12 +32,17 @@ __all__ = [
     "RegionHierarchy",
     "STAGES",
     "Segmentation",
+    "Simplification",
+    "Surfaces",
     "__version__",
     "batch",
     "filter_normals",
+    "fit_surfaces",
     "read_labels",
     "read_mesh",
     "segment",
+    "simplify",
+    "show",
     "weld_vertices",
     "write_labels",
 ]

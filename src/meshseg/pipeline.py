@@ -19,7 +19,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import check_angle, check_bool, check_int, check_mesh
 from .adjacency import Topology, build_topology
@@ -114,12 +114,12 @@ class Segmentation:
     def boundaries(self):
         """The region boundary network of the final labels.
 
-        See `meshseg.boundary_trimming.BoundaryNetwork`: the chains of mesh
+        See `meshseg.boundary_network.BoundaryNetwork`: the chains of mesh
         vertices between each pair of adjacent regions, their
         segment-vertices, the junction vertices and the region adjacency
         graph with shared boundary lengths. Computed on first access.
         """
-        from .boundary_trimming import boundary_network
+        from .boundary_network import boundary_network
 
         ctx = self._context
         trim = self.parameters["trim_angle"]
@@ -131,9 +131,49 @@ class Segmentation:
             topology=ctx.topology,
         )
 
+    @cached_property
+    def surfaces(self):
+        """The primitive surface of every final region (`meshseg.fit_surfaces`).
+
+        A `meshseg.surfaces.Surfaces`: kind, parameters and fit of each
+        region. Computed on first access.
+        """
+        from .surfaces import SurfaceMesh, fit_surfaces
+
+        ctx = self._context
+        mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+        return fit_surfaces(ctx.vertices, ctx.faces, self.labels, _mesh=mesh)
+
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
         return np.flatnonzero(self.labels == region)
+
+    def to_html(self, path, *, title=None) -> None:
+        """Write the interactive viewer page (`meshseg.html_viewer`) to `path`.
+
+        One file that opens offline in a browser: every stage, the
+        region-angle slider, boundary lines, junctions, region details.
+        """
+        from .html_viewer import write_html
+
+        write_html(path, self._context.vertices, self._context.faces, self, title=title)
+
+    def to_png(self, path, *, size=(1600, 1200), view="iso", stage=None) -> None:
+        """Write a picture (`meshseg.render`) of the final labels, or of `stage`'s.
+
+        `size` is ``(width, height)`` or ``"WxH"``; `view` a direction from
+        the mesh to the eye (a name of `meshseg.render.VIEWS` or 3 numbers).
+        """
+        from .export import write_segmentation
+
+        write_segmentation(path, self._context.vertices, self._context.faces, self,
+                           stage=stage, png_size=size, view=view)
+
+    def _repr_html_(self) -> str:
+        """The viewer embedded in a notebook (an iframe holding the whole page)."""
+        from .html_viewer import html_document, iframe_html
+
+        return iframe_html(html_document(self._context.vertices, self._context.faces, self))
 
     def at_region_angle(self, region_angle) -> "Segmentation":
         """The segmentation `segment` would give with another `region_angle`.
@@ -282,6 +322,7 @@ def segment(
     if progress is not None and not callable(progress):
         raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
     report = progress if progress is not None else _silent
+    _start_compile_helper(region_angle, trim_angle)
     stage_labels = {}
     seconds = {}
 
@@ -327,6 +368,18 @@ def segment(
 
 def _silent(stage, seconds):
     return None
+
+
+def _start_compile_helper(region_angle, trim_angle, extra=()):
+    """With a cold kernel cache, compile the later stages in a second process (`meshseg._warmup`)."""
+    from ._warmup import start
+
+    groups = {"common", "triangle_merging", *extra}
+    if region_angle is not None:
+        groups.add("region_merging")
+    if trim_angle is not None:
+        groups.add("boundary_trimming")
+    start(groups)
 
 
 def _trim(ctx, labels, trim_angle, trim_order):
