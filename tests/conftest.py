@@ -29,6 +29,8 @@ import trimesh
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
+from meshseg.adjacency import FAN_LIMIT as _FAN_LIMIT
+
 DATA = pathlib.Path(__file__).parent / "data"
 
 
@@ -248,6 +250,36 @@ def small_meshes(draw, generic=False):
         kinds += ["duplicate", "repeated", "collinear"]
     extras = draw(st.lists(st.sampled_from(kinds), max_size=3))
     return _build_random(seed, generic, scale, flip_p, extras)
+
+
+@st.composite
+def fan_meshes(draw):
+    """A small random mesh plus fans of up to 3 * _FAN_LIMIT faces on a few
+    of its edges (some of them copies of one face, in either winding), the
+    faces shuffled."""
+    v, f = draw(small_meshes())
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    faces = [f]
+    verts = [v]
+    n = v.shape[0]
+    for _ in range(draw(st.integers(1, 3))):
+        a, b = (int(x) for x in f[rng.integers(f.shape[0])][:2])
+        if a == b:
+            continue
+        k = draw(st.integers(_FAN_LIMIT - 2, 3 * _FAN_LIMIT))
+        new = rng.normal(size=(k, 3))
+        verts.append(new)
+        third = n + np.arange(k)
+        n += k
+        if draw(st.booleans()):  # copies of one face
+            third[:] = third[0]
+        flip = rng.random(k) < 0.5
+        fan = np.where(flip[:, None], np.c_[b * np.ones(k, int), np.full(k, a), third],
+                       np.c_[np.full(k, a), b * np.ones(k, int), third])
+        faces.append(fan)
+    faces = np.concatenate(faces)
+    faces = faces[rng.permutation(faces.shape[0])]
+    return np.concatenate(verts), np.ascontiguousarray(faces, dtype=np.int64)
 
 
 tri_angles = st.one_of(

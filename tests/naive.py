@@ -14,8 +14,16 @@ import numpy as np
 from meshseg.geometry import face_geometry, pair_dots
 
 
-def adjacent_pairs(faces):
-    """Face pairs sharing an edge, by comparing every pair of faces (O(m^2))."""
+def adjacent_pairs(faces, fan_limit=None):
+    """Face pairs sharing an edge, by comparing every pair of faces (O(m^2)).
+
+    D1: every two faces on an edge are adjacent, unless the edge has more
+    than `fan_limit` faces (`meshseg.adjacency.FAN_LIMIT`); then (D1b) only
+    faces next to each other in the edge's ascending face list are, the last
+    next to the first.
+    """
+    if fan_limit is None:
+        from meshseg.adjacency import FAN_LIMIT as fan_limit
     sides = []
     for f in faces:
         s = set()
@@ -24,7 +32,20 @@ def adjacent_pairs(faces):
             if a != b:
                 s.add((min(a, b), max(a, b)))
         sides.append(s)
-    out = [(i, j) for i in range(len(faces)) for j in range(i + 1, len(faces)) if sides[i] & sides[j]]
+    on_edge = {}
+    for i, s in enumerate(sides):
+        for e in s:
+            on_edge.setdefault(e, []).append(i)
+
+    def adjacent_on(e, i, j):
+        fs = on_edge[e]
+        if len(fs) <= fan_limit:
+            return True
+        p, q = fs.index(i), fs.index(j)
+        return abs(p - q) in (1, len(fs) - 1)
+
+    out = [(i, j) for i in range(len(faces)) for j in range(i + 1, len(faces))
+           if any(adjacent_on(e, i, j) for e in sides[i] & sides[j])]
     return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
@@ -321,3 +342,51 @@ def noisy_regions(vertices, faces, labels, normals, degenerate, noise_angle=1.0,
         if judged.get(r, 0) >= min_faces:
             out[r] = 1 if 2 * hits[r] >= judged[r] else 0
     return out
+
+
+def assign_degenerate(labels, faces, degenerate, fan_limit=None):
+    """Degenerate faces take the label of the adjacent labelled face's region
+    they share the most edges with (ties: the smaller label), round after
+    round from the previous round's state, until nothing changes; adjacency
+    by D1/D1b as in `adjacent_pairs`. Returns the labels (not renumbered)."""
+    if fan_limit is None:
+        from meshseg.adjacency import FAN_LIMIT as fan_limit
+    on_edge = {}
+    sides = []
+    for i, f in enumerate(faces):
+        s = set()
+        for k in range(3):
+            a, b = int(f[k]), int(f[(k + 1) % 3])
+            if a != b:
+                s.add((min(a, b), max(a, b)))
+        sides.append(s)
+        for e in s:
+            on_edge.setdefault(e, []).append(i)
+    for fs in on_edge.values():
+        fs.sort()
+
+    def through(e, f):
+        fs = on_edge[e]
+        if len(fs) <= fan_limit:
+            return [g for g in fs if g != f]
+        p = fs.index(f)
+        return [fs[p - 1], fs[(p + 1) % len(fs)]]
+
+    out = [int(x) for x in labels]
+    done = [not d for d in degenerate]
+    while True:
+        decided = {}
+        for f in range(len(faces)):
+            if done[f]:
+                continue
+            votes = {}
+            for e in sides[f]:
+                for lab in {out[g] for g in through(e, f) if done[g]}:
+                    votes[lab] = votes.get(lab, 0) + 1
+            if votes:
+                decided[f] = min(votes, key=lambda lab: (-votes[lab], lab))
+        if not decided:
+            return np.array(out, dtype=np.int64)
+        for f, lab in decided.items():
+            out[f] = lab
+            done[f] = True

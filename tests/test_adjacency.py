@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PROPERTY, edge_map, face_sides, small_meshes, tet
+from conftest import PROPERTY, edge_map, face_sides, fan_meshes, small_meshes, tet
 from hypothesis import given
 
 import naive
-from meshseg.adjacency import MAX_FACES, build_topology
+from meshseg.adjacency import FAN_LIMIT, MAX_FACES, build_topology
 
 
 def check_topology(vertices, faces):
@@ -106,3 +106,33 @@ def test_too_large_for_int32_topology_is_refused():
         build_topology(faces, 3)
     with pytest.raises(ValueError, match="2\\*\\*31 - 1 vertices"):
         build_topology(np.array([[0, 1, 2]]), 2**31)
+
+
+# --------------------------------------------------------------------------
+# D1b: fans of more than FAN_LIMIT faces on one edge form a ring.
+
+@PROPERTY
+@given(fan_meshes())
+def test_fans_form_rings_D1b(mesh):
+    check_topology(*mesh)
+
+
+def test_fan_rule_D1b_small_fan_keeps_every_pair_large_fan_is_a_ring():
+    for k, want in ((FAN_LIMIT, FAN_LIMIT * (FAN_LIMIT - 1) // 2), (FAN_LIMIT + 1, FAN_LIMIT + 1)):
+        f = np.c_[np.zeros(k, int), np.ones(k, int), np.arange(2, k + 2)]
+        topo = build_topology(f, k + 2)
+        assert topo.face_pairs.shape[0] == want
+    pairs = {tuple(p) for p in topo.face_pairs.tolist()}
+    assert pairs == {(i, i + 1) for i in range(k - 1)} | {(0, k - 1)}
+
+
+def test_many_faces_on_one_edge_is_linear():
+    # 200,000 faces on one edge, and 100,000 copies of one triangle: one pair
+    # a face (all pairs would be 2e10 and 5e9), built in well under a second.
+    k = 200_000
+    f = np.c_[np.zeros(k, int), np.ones(k, int), np.arange(2, k + 2)]
+    topo = build_topology(f, k + 2)
+    assert topo.face_pairs.shape[0] == k
+    topo = build_topology(np.tile([[0, 1, 2]], (k // 2, 1)), 3)
+    assert topo.face_pairs.shape[0] == k // 2
+    assert (np.diff(topo.face_pairs[:, 0]) >= 0).all()

@@ -17,6 +17,7 @@ from conftest import (
     SHARED_MESHES,
     cube,
     cylinder,
+    fan_meshes,
     edge_map,
     face_sides,
     flat_icosahedron,
@@ -32,7 +33,9 @@ from conftest import (
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import naive
 from meshseg import read_labels, read_mesh, segment
+from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
 from meshseg.triangle_merging import merge_triangles
 
@@ -525,3 +528,31 @@ def test_invariants_with_trimming(mesh, tri_angle, lsc, unoriented, trim_angle, 
     seg2 = seg.at_region_angle(20.0)
     direct = segment(v, f, tri_angle=tri_angle, lsc=lsc, unoriented=unoriented, region_angle=20.0, trim_angle=trim_angle, trim_order=trim_order)
     np.testing.assert_array_equal(seg2.labels, direct.labels)
+
+
+@PROPERTY
+@given(fan_meshes(), st.integers(0, 2**32 - 1))
+def test_degenerate_spreading_equals_reference_with_fans(mesh, seed):
+    # The round-by-round spreading (D1/D1b adjacency) against its reference,
+    # on meshes with fans and random degenerate faces and labels.
+    from meshseg.pipeline import _spread_degenerate
+
+    v, f = mesh
+    rng = np.random.default_rng(seed)
+    degenerate = rng.random(f.shape[0]) < rng.choice([0.2, 0.6, 0.95])
+    labels = rng.integers(0, 5, f.shape[0])
+    topo = build_topology(f, v.shape[0])
+    got = _spread_degenerate(labels, degenerate, topo.face_edges, topo.edge_face_offsets, topo.edge_faces)
+    np.testing.assert_array_equal(got, naive.assign_degenerate(labels, f, degenerate))
+
+
+def test_long_fan_of_degenerate_faces_is_not_quadratic():
+    # 100,000 degenerate faces on one edge, one good face: every degenerate
+    # face joins it through the ring (D1b), one round per ring step from it.
+    # (A round over every pending face each time took minutes.)
+    k = 100_000
+    v = np.vstack([[0, 0, 0], [0, 0, 1], np.c_[np.zeros(k), np.zeros(k), np.linspace(0.1, 0.9, k)], [[1, 0, 0]]])
+    f = np.vstack([np.c_[np.zeros(k, int), np.ones(k, int), np.arange(2, k + 2)], [[0, 1, k + 2]]])
+    seg = segment(v, f, region_angle=None, trim_angle=None)
+    assert seg.degenerate.sum() == k
+    assert seg.n_regions == 1

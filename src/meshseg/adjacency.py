@@ -2,7 +2,10 @@
 
 Everything here works on vertex indices only (after welding). Two faces are
 adjacent when they share an edge; at a non-manifold edge (3+ faces) every
-pair of its faces is adjacent (docs/ALGORITHM.md D1). Faces that touch only at a
+pair of its faces is adjacent (docs/ALGORITHM.md D1) while it has at most
+`FAN_LIMIT` faces; the faces of a larger fan are adjacent to their
+neighbours in ascending face order only, closing a ring (D1b), so that the
+pairs stay linear in the input. Faces that touch only at a
 vertex are not adjacent. A face with a repeated vertex index has fewer than
 three edges: ``(a, a, b)`` has the single edge ``(a, b)``.
 
@@ -19,8 +22,14 @@ import numpy as np
 from numba import njit
 
 from ._prefetch import prefetch
+from ._validate import canonical
 
-__all__ = ["Topology", "build_topology", "MAX_FACES"]
+__all__ = ["Topology", "build_topology", "MAX_FACES", "FAN_LIMIT"]
+
+# D1b: an edge with more faces than this is a fan whose faces form a ring
+# (each adjacent to the next in ascending order, the last to the first)
+# instead of every pair of them.
+FAN_LIMIT = 16
 
 # How far ahead the topology loops prefetch: vertices in `_edges_and_faces`,
 # faces in `_face_pairs`.
@@ -83,11 +92,15 @@ class Topology:
         return np.diff(self.edge_face_offsets)
 
     def face_neighbors(self, f: int) -> np.ndarray:
-        """Faces adjacent to face `f` (sharing an edge), ascending."""
+        """Faces adjacent to face `f` (sharing an edge; D1, D1b), ascending."""
         out = []
         for e in self.face_edges[f]:
             if e >= 0:
-                out.append(self.edge_faces[self.edge_face_offsets[e] : self.edge_face_offsets[e + 1]])
+                on = self.edge_faces[self.edge_face_offsets[e] : self.edge_face_offsets[e + 1]]
+                if on.shape[0] > FAN_LIMIT:
+                    i = int(np.searchsorted(on, f))
+                    on = on[[i - 1, (i + 1) % on.shape[0]]]
+                out.append(on)
         if not out:
             return np.zeros(0, dtype=np.int32)
         nb = np.unique(np.concatenate(out))
@@ -117,7 +130,7 @@ def build_topology(faces, n_vertices):
             f"the mesh has {m:,} faces and {int(n_vertices):,} vertices; meshseg's "
             f"int32 topology holds at most {MAX_FACES:,} faces and 2**31 - 1 vertices"
         )
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    faces = canonical(faces, np.int64)
     offsets, star, edges, face_edges, e_off, e_faces, pairs = _topology_arrays(faces, int(n_vertices))
     return Topology(
         n_vertices=int(n_vertices),
@@ -276,14 +289,48 @@ def _edges_and_faces(faces, offsets, star):
 
 
 @njit(cache=True)
-def _shares_earlier_edge(face_edges, f, k, g):
-    """Whether face g also has one of face f's sides 0..k-1 (so the pair was emitted there)."""
+def _ring_position(e_faces, lo, hi, f):
+    """Index of face `f` in the ascending ``e_faces[lo:hi]``."""
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if e_faces[mid] <= f:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def ring_neighbours(e_faces, lo, hi, f):
+    """The faces before and after face `f` in the ring ``e_faces[lo:hi]`` of
+    a fan (D1b; ascending, the last followed by the first)."""
+    i = _ring_position(e_faces, lo, hi, f)
+    prev = e_faces[hi - 1] if i == lo else e_faces[i - 1]
+    nxt = e_faces[lo] if i == hi - 1 else e_faces[i + 1]
+    return prev, nxt
+
+
+@njit(cache=True)
+def _adjacent_on(e, f, g, e_off, e_faces):
+    """Whether faces f and g, both on edge e, are adjacent through it (D1, D1b)."""
+    lo = e_off[e]
+    hi = e_off[e + 1]
+    if hi - lo <= FAN_LIMIT:
+        return True
+    prev, nxt = ring_neighbours(e_faces, lo, hi, f)
+    return g == prev or g == nxt
+
+
+@njit(cache=True)
+def _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
+    """Whether face g is adjacent to f through one of f's sides 0..k-1 (so
+    the pair was emitted there)."""
     for k2 in range(k):
         e = face_edges[f, k2]
         if e < 0:
             continue
         for j in range(3):
-            if face_edges[g, j] == e:
+            if face_edges[g, j] == e and _adjacent_on(e, f, g, e_off, e_faces):
                 return True
     return False
 
@@ -291,12 +338,13 @@ def _shares_earlier_edge(face_edges, f, k, g):
 @njit(cache=True)
 def _face_pairs(face_edges, e_off, e_faces):
     m = face_edges.shape[0]
-    # Room for every pair of faces on each edge (k faces -> k(k-1)/2 pairs):
-    # exact unless two faces share more than one edge, so one pass fills it.
+    # Room for every pair of faces on each edge (k faces -> k(k-1)/2 pairs,
+    # or k for a ring, D1b): exact unless two faces share more than one edge,
+    # so one pass fills it.
     upper = 0
     for e in range(e_off.shape[0] - 1):
         d = e_off[e + 1] - e_off[e]
-        upper += d * (d - 1) // 2
+        upper += d * (d - 1) // 2 if d <= FAN_LIMIT else d
     pairs = np.empty((upper, 2), dtype=np.int32)
     n = 0
     for f in range(m):
@@ -317,12 +365,28 @@ def _face_pairs(face_edges, e_off, e_faces):
             e = face_edges[f, k]
             if e < 0:
                 continue
-            for i in range(e_off[e], e_off[e + 1]):
-                g = e_faces[i]
-                if g > f and not _shares_earlier_edge(face_edges, f, k, g):
-                    pairs[n, 0] = f
-                    pairs[n, 1] = g
-                    n += 1
+            lo = e_off[e]
+            hi = e_off[e + 1]
+            if hi - lo <= FAN_LIMIT:
+                for i in range(lo, hi):
+                    g = e_faces[i]
+                    if g > f and not _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
+                        pairs[n, 0] = f
+                        pairs[n, 1] = g
+                        n += 1
+                continue
+            # A fan (D1b): f's ring neighbours, the previous and the next.
+            prev, nxt = ring_neighbours(e_faces, lo, hi, f)
+            for g in (prev, nxt):
+                if g > f and not _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
+                    dup = False
+                    for j in range(start, n):
+                        if pairs[j, 1] == g:
+                            dup = True
+                    if not dup:
+                        pairs[n, 0] = f
+                        pairs[n, 1] = g
+                        n += 1
         # Insertion sort of f's few partners, so pairs are sorted by (i, j).
         for i in range(start + 1, n):
             x = pairs[i, 1]

@@ -160,7 +160,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from meshseg._validate import check_angle, check_int, check_labels, check_mesh
+from meshseg._validate import TRIM_ORDER_MAX, canonical, check_angle, check_int, check_labels, check_mesh
 from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
 from meshseg.labels import split_connected
@@ -463,7 +463,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     """
     v, f = check_mesh(vertices, faces)
     angle = check_angle(trim_angle, "trim_angle")
-    order = check_int(trim_order, "trim_order", 1)
+    order = check_int(trim_order, "trim_order", 1, TRIM_ORDER_MAX)
     lab = check_labels(labels, f.shape[0])
     topo = _topology(f, v.shape[0], topology)
     geometry = face_geometry(v, f)
@@ -916,7 +916,7 @@ def _loop_points(points):
         raise ValueError(f"`points` must be (k, 3), got shape {p.shape}")
     if p.shape[0] < 3:
         raise ValueError(f"`points` must have at least 3 loop vertices, got {p.shape[0]}")
-    return np.ascontiguousarray(p, dtype=np.float64)
+    return canonical(p, np.float64)
 
 
 class _ChainScratch:
@@ -1241,11 +1241,20 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, all_edges, 
 
 
 @njit(cache=True)
-def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used):
-    for i in range(vadj_off[v], vadj_off[v + 1]):
+def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used, cursor):
+    """The first unused boundary edge at `v`, in edge-id order, or -1.
+
+    ``cursor[v]`` remembers where the last search at `v` stopped: edges
+    before it are used or not boundary edges, and stay so, so each vertex's
+    edges are scanned once in all (a vertex with many edges, such as the
+    spine of a fan, would otherwise make the tracing quadratic).
+    """
+    for i in range(cursor[v], vadj_off[v + 1]):
         e = vadj_edge[i]
         if is_bnd[e] and not used[e]:
+            cursor[v] = i
             return e
+    cursor[v] = vadj_off[v + 1]
     return -1
 
 
@@ -1264,6 +1273,9 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
     cedges = -np.ones(2 * nb + 1, dtype=np.int64)
     coff = np.zeros(nb + 1, dtype=np.int64)
     cpair = np.empty((nb, 2), dtype=np.int64)
+    cursor = np.empty(vadj_off.shape[0] - 1, dtype=np.int64)
+    for v in bverts:
+        cursor[v] = vadj_off[v]
     nc = 0
     pos = 0
     for phase in range(2):
@@ -1271,7 +1283,7 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
             if junction[v] != (phase == 0):
                 continue
             while True:
-                e = _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used)
+                e = _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used, cursor)
                 if e < 0:
                     break
                 s0, s1 = e_off[e], e_off[e + 1]
@@ -1293,7 +1305,7 @@ def _trace_chains(edges, e_off, e_faces, labels, is_bnd, bdeg, junction, vadj_of
                     pos += 1
                     if junction[nxt] or nxt == v:
                         break
-                    e = _next_boundary_edge(nxt, vadj_off, vadj_edge, is_bnd, used)
+                    e = _next_boundary_edge(nxt, vadj_off, vadj_edge, is_bnd, used, cursor)
                     if e < 0:
                         break
                     cur = nxt

@@ -20,6 +20,9 @@ import traceback
 
 # `meshseg.normal_filter.METHODS`, spelled out so that `--help` does not import numba.
 NORMAL_FILTERS = ("bilateral", "guided")
+# `meshseg._validate.TRIM_ORDER_MAX` and `SMOOTHING_MAX`, spelled out likewise.
+TRIM_ORDER_MAX = 100
+SMOOTHING_MAX = 1000
 
 __all__ = ["main", "run", "build_parser"]
 
@@ -58,16 +61,18 @@ def _angle(text):
     return value
 
 
-def _whole_number(minimum):
-    """An argparse type: a whole number >= `minimum`."""
+def _whole_number(minimum, maximum=None):
+    """An argparse type: a whole number >= `minimum` (and <= `maximum`)."""
+    bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
 
     def parse(text):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected a whole number {bound}, got {text[:40]!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            shown = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} digits)"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {shown}")
         return value
 
     return parse
@@ -179,7 +184,7 @@ def _add_segment_args(p):
     p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
     g = p.add_argument_group("noisy input")
     g.add_argument(
-        "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
+        "--normal-smoothing", type=_whole_number(0, SMOOTHING_MAX), default=0, metavar="K",
         help="K iterations of normal filtering (--normal-filter) before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
@@ -223,7 +228,7 @@ def _add_segment_args(p):
         help="skip stage 3",
     )
     g.add_argument(
-        "--trim-order", type=_whole_number(1), default=3, metavar="N",
+        "--trim-order", type=_whole_number(1, TRIM_ORDER_MAX), default=3, metavar="N",
         help="N: noisy boundary parts are looked for within N mesh edges of a "
         "segment-vertex, N >= 1 (default: 3)",
     )

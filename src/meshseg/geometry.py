@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ._validate import canonical
+
 __all__ = [
     "SLIVER_TOL",
     "TINY_TOL",
@@ -49,8 +51,8 @@ def face_geometry(vertices, faces):
     degenerate : (m,) bool
         Faces without a usable normal (see the module notes).
     """
-    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    vertices = canonical(vertices, np.float64)
+    faces = canonical(faces, np.int64)
     if faces.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool)
     lo, hi = bounding_box(vertices)

@@ -65,6 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ._validate import canonical, check_real
 from .geometry import bounding_box
 
 __all__ = [
@@ -197,8 +198,8 @@ def weld_vertices(vertices, faces, *, tolerance=None):
     >>> wv.shape, wf.tolist()
     ((4, 3), [[0, 1, 2], [1, 3, 2]])
     """
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    f = np.ascontiguousarray(faces, dtype=np.int64)
+    v = canonical(vertices, np.float64)
+    f = canonical(faces, np.int64)
     root = _weld_roots(v, tolerance)
     return _compact(v, f, root)[:2]
 
@@ -208,12 +209,12 @@ def _weld_roots(v, tolerance):
     n = v.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    lo, hi = bounding_box(np.ascontiguousarray(v, dtype=np.float64))
+    lo, hi = bounding_box(canonical(v, np.float64))
     if tolerance is None:
         tol = WELD_TOLERANCE * float(np.linalg.norm(hi - lo))
     else:
-        tol = float(tolerance)
-        if not np.isfinite(tol) or tol < 0:
+        tol = check_real(tolerance, "tolerance", "a length")
+        if tol < 0:
             raise ValueError(f"`tolerance` must be a finite number >= 0, got {tolerance!r}")
     if tol == 0.0:
         _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._validate import index_pairs
+from ._validate import canonical, index_pairs
 
 __all__ = ["relabel_first_appearance", "split_connected", "region_pairs"]
 
@@ -44,7 +44,7 @@ def relabel_first_appearance(labels):
         # Ids in a range not much wider than the array (face indices, as
         # stage 1 returns, or labels already 0..k-1): one pass with a table.
         if lo >= 0 and hi < 4 * labels.size + 64:
-            return _relabel_dense(np.ascontiguousarray(labels, dtype=np.int64), hi + 1)
+            return _relabel_dense(canonical(labels, np.int64), hi + 1)
     uniq, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
     rank = np.empty(uniq.size, dtype=np.int64)
     rank[np.argsort(first, kind="stable")] = np.arange(uniq.size)
@@ -82,7 +82,7 @@ def split_connected(labels, face_pairs):
         Labels numbered by first appearance in which each region is one
         edge-connected component of a region of `labels`.
     """
-    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    labels = canonical(labels, np.int64)
     pairs = index_pairs(face_pairs)
     return _split_kernel(labels, pairs)
 

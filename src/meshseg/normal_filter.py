@@ -77,12 +77,11 @@ long as a bilateral one.
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 from numba import njit
 
-from ._validate import check_angle, check_bool, check_int, check_mesh
+from ._validate import SMOOTHING_MAX, check_angle, check_bool, check_int, check_mesh, check_real
 from .adjacency import build_topology
 from .geometry import face_geometry
 
@@ -121,7 +120,7 @@ def filter_normals(
     vertices : (n, 3) float
     faces : (m, 3) int
     iterations : int
-        Number of filtering passes, >= 0; 0 returns the plain face normals.
+        Number of filtering passes, in [0, 1000]; 0 returns the plain face normals.
     sigma_r : float
         Range scale in degrees, in (0, 180): neighbours whose normals differ
         by much more than this (a crease, or strong noise) hardly count.
@@ -205,14 +204,13 @@ def check_method(method, name="method"):
 def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood, method="bilateral"):
     """Validated ``(iterations, sigma_r, sigma_s, neighborhood)`` of
     `filter_normals` (a None neighbourhood becomes `method`'s own)."""
-    iterations = check_int(iterations, "iterations", 0)
+    iterations = check_int(iterations, "iterations", 0, SMOOTHING_MAX)
     sigma_r = check_angle(sigma_r, "sigma_r")
     if sigma_s is not None:
-        if isinstance(sigma_s, bool) or not isinstance(sigma_s, numbers.Real):
-            raise TypeError(f"`sigma_s` must be a real length or None, got {type(sigma_s).__name__}")
-        if not (math.isfinite(float(sigma_s)) and float(sigma_s) > 0.0):
+        value = check_real(sigma_s, "sigma_s", "a real length or None")
+        if not value > 0.0:
             raise ValueError(f"`sigma_s` must be a finite length > 0, got {sigma_s!r}")
-        sigma_s = float(sigma_s)
+        sigma_s = value
     if neighborhood is None:
         neighborhood = NEIGHBORHOOD[method]
     if not isinstance(neighborhood, str):

@@ -21,8 +21,9 @@ from typing import Mapping
 import numpy as np
 from numba import njit
 
-from ._validate import check_angle, check_bool, check_int, check_mesh
-from .adjacency import Topology, build_topology
+from ._validate import (SMOOTHING_MAX, TRIM_ORDER_MAX, check_angle, check_bool, check_int, check_mesh,
+                        canonical, check_progress)
+from .adjacency import FAN_LIMIT, Topology, build_topology, ring_neighbours
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
 from .normal_filter import check_method, filter_normals_prepared
@@ -206,13 +207,13 @@ def segment(
         trimming (paper Eq. 3 and 4; the paper uses 10-20). None skips
         stage 3.
     trim_order : int
-        N >= 1: noisy boundary parts are looked for within the N-th mesh-edge
+        N in [1, 100]: noisy boundary parts are looked for within the N-th mesh-edge
         neighbourhood of a segment-vertex.
     unoriented : bool
         Treat normals as lines (``|dot|``), for inconsistently wound input.
     normal_smoothing : int
         Iterations of bilateral normal filtering (`meshseg.filter_normals`
-        with its other defaults) before stage 1, >= 0; the three stages then
+        with its other defaults) before stage 1, in [0, 1000]; the three stages then
         compare the filtered normals. 0 (the default) is the paper: the
         plain face normals. For noisy input (the README's noisy-CAD setting
         uses 5). The region statistics of the result (`region_normals`,
@@ -226,7 +227,8 @@ def segment(
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
-        `STAGES`; for progress displays. Its return value is ignored.
+        `STAGES`; for progress displays. Its return value is ignored. One
+        that cannot take these two arguments is a TypeError at once.
 
     Returns
     -------
@@ -235,10 +237,14 @@ def segment(
     Raises
     ------
     TypeError
-        If an array has the wrong dtype or a parameter the wrong type.
+        If an array has the wrong dtype (not real numbers, or not integer
+        indices: booleans, complex, datetime/timedelta and object arrays
+        are refused) or a parameter the wrong type (booleans and strings
+        are not numbers, floats not integers).
     ValueError
         If an array is empty, has the wrong shape, NaN/inf coordinates or
-        out-of-range indices, or an angle is outside (0, 180).
+        out-of-range indices, an angle is outside (0, 180) or an integer
+        parameter outside its range.
 
     Notes
     -----
@@ -262,9 +268,9 @@ def segment(
     lsc = check_bool(lsc, "lsc")
     region_angle = check_angle(region_angle, "region_angle", allow_none=True)
     trim_angle = check_angle(trim_angle, "trim_angle", allow_none=True)
-    trim_order = check_int(trim_order, "trim_order", 1)
+    trim_order = check_int(trim_order, "trim_order", 1, TRIM_ORDER_MAX)
     unoriented = check_bool(unoriented, "unoriented")
-    normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0)
+    normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0, SMOOTHING_MAX)
     normal_filter = check_method(normal_filter, "normal_filter")
     if normal_filter != "bilateral" and normal_smoothing == 0:
         raise ValueError(f"`normal_filter={normal_filter!r}` filters nothing with `normal_smoothing=0`; "
@@ -279,8 +285,7 @@ def segment(
         "normal_smoothing": normal_smoothing,
         "normal_filter": normal_filter,
     }
-    if progress is not None and not callable(progress):
-        raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
+    progress = check_progress(progress)
     report = progress if progress is not None else _silent
     stage_labels = {}
     seconds = {}
@@ -394,10 +399,10 @@ def region_statistics(normals, areas, degenerate, labels, *, unoriented=False):
     k = int(labels.max()) + 1
     if not unoriented:
         return _oriented_statistics(
-            np.ascontiguousarray(normals, dtype=np.float64),
-            np.ascontiguousarray(areas, dtype=np.float64),
-            np.ascontiguousarray(degenerate, dtype=np.bool_),
-            np.ascontiguousarray(labels, dtype=np.int64),
+            canonical(normals, np.float64),
+            canonical(areas, np.float64),
+            canonical(degenerate, np.bool_),
+            canonical(labels, np.int64),
             k,
         )
     w = np.where(degenerate, 0.0, areas)
@@ -494,10 +499,18 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
     m = labels.shape[0]
     out = labels.copy()
     done = ~degenerate
+    # Each round decides the pending faces next to a face decided in the
+    # round before (the others see the same state as then, so they would
+    # stay undecided): a long chain of degenerate faces costs its length,
+    # not its length squared.
     pending = np.flatnonzero(degenerate)
     new_lab = np.empty(pending.shape[0], dtype=np.int64)
+    listed = np.full(m, -1, dtype=np.int64)
     cand = np.empty(3, dtype=np.int64)
     votes = np.empty(3, dtype=np.int64)
+    prev = -1
+    nxt = -1
+    rounds = 0
     while True:
         changed = 0
         # One round: decide every pending face from the previous round's state.
@@ -517,18 +530,30 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
                         dup = True
                 if dup:
                     continue
-                # Labels present on this edge (each counted once per edge).
-                for j in range(e_off[e], e_off[e + 1]):
+                # Labels present on this edge (each counted once per edge);
+                # on a fan, only f's two ring neighbours are adjacent (D1b).
+                lo = e_off[e]
+                hi = e_off[e + 1]
+                fan = hi - lo > FAN_LIMIT
+                if fan:
+                    prev, nxt = ring_neighbours(e_faces, lo, hi, f)
+                    hi = lo + 2
+                for j in range(lo, hi):
                     g = e_faces[j]
+                    if fan:
+                        g = prev if j == lo else nxt
                     if g == f or not done[g]:
                         continue
                     lg = out[g]
                     seen_on_edge = False
-                    for j2 in range(e_off[e], j):
-                        g2 = e_faces[j2]
-                        if g2 != f and done[g2] and out[g2] == lg:
-                            seen_on_edge = True
-                            break
+                    if fan:
+                        seen_on_edge = j > lo and done[prev] and prev != f and out[prev] == lg
+                    else:
+                        for j2 in range(lo, j):
+                            g2 = e_faces[j2]
+                            if g2 != f and done[g2] and out[g2] == lg:
+                                seen_on_edge = True
+                                break
                     if seen_on_edge:
                         continue
                     found = False
@@ -562,4 +587,31 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
                 changed += 1
         if changed == 0:
             break
+        # The next round: the pending neighbours of the faces just decided.
+        rounds += 1
+        nxt_pending = np.empty(new_lab.shape[0], dtype=np.int64)
+        n_next = 0
+        for i in range(pending.shape[0]):
+            if new_lab[i] < 0:
+                continue
+            f = pending[i]
+            for k in range(3):
+                e = face_edges[f, k]
+                if e < 0:
+                    continue
+                lo = e_off[e]
+                hi = e_off[e + 1]
+                fan = hi - lo > FAN_LIMIT
+                if fan:
+                    prev, nxt = ring_neighbours(e_faces, lo, hi, f)
+                    hi = lo + 2
+                for j in range(lo, hi):
+                    g = e_faces[j]
+                    if fan:
+                        g = prev if j == lo else nxt
+                    if not done[g] and listed[g] != rounds:
+                        listed[g] = rounds
+                        nxt_pending[n_next] = g
+                        n_next += 1
+        pending = nxt_pending[:n_next]
     return out

@@ -74,7 +74,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ._validate import index_pairs
+from ._validate import canonical, index_pairs
 from .labels import relabel_first_appearance
 
 __all__ = ["RegionHierarchy", "region_merging_kernel", "NO_NORMAL_TOL"]
@@ -127,8 +127,8 @@ class RegionHierarchy:
         if not self.base_labels.size:
             return relabel_first_appearance(self.base_labels)
         k = int(self.base_labels.max()) + 1
-        merges = np.ascontiguousarray(self.merges[:n], dtype=np.int64).reshape(-1, 2)
-        return _replay_labels(k, merges, np.ascontiguousarray(self.base_labels, dtype=np.int64))
+        merges = canonical(self.merges[:n], np.int64).reshape(-1, 2)
+        return _replay_labels(k, merges, canonical(self.base_labels, np.int64))
 
 
 @njit(cache=True)
@@ -222,15 +222,15 @@ def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
     -------
     RegionHierarchy
     """
-    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    labels = canonical(labels, np.int64)
     k = int(labels.max()) + 1
     rp = _region_pairs(k, labels, index_pairs(face_pairs))
     sign = np.where(flip, -1.0, 1.0) if unoriented else np.ones(labels.shape[0])
     merges, dots = _greedy(
         k,
         labels,
-        np.ascontiguousarray(normals),
-        np.ascontiguousarray(areas, dtype=np.float64),
+        canonical(normals, np.float64),
+        canonical(areas, np.float64),
         sign,
         rp,
         unoriented,

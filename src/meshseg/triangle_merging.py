@@ -76,7 +76,7 @@ import numpy as np
 from numba import njit
 
 from ._prefetch import prefetch as _prefetch
-from ._validate import check_angle, check_bool, check_mesh, index_pairs
+from ._validate import canonical, check_angle, check_bool, check_mesh, index_pairs
 from .adjacency import build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
@@ -150,10 +150,10 @@ def triangle_merging_kernel(normals, degenerate, face_pairs, tri_angle, lsc, uno
         ever set when `unoriented`).
     """
     cos_t = math.cos(math.radians(tri_angle))
-    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    normals = canonical(normals, np.float64)
     pairs, dots = _candidates(
         normals,
-        np.ascontiguousarray(degenerate, dtype=np.bool_),
+        canonical(degenerate, np.bool_),
         index_pairs(face_pairs),
         cos_t,
         unoriented,
