@@ -162,7 +162,7 @@ from numba import njit
 
 from meshseg._validate import TRIM_ORDER_MAX, canonical, check_angle, check_int, check_labels, check_mesh
 from meshseg.adjacency import build_topology
-from meshseg.geometry import face_geometry
+from meshseg.geometry import face_geometry, normalise_scale
 from meshseg.labels import split_connected
 
 __all__ = [
@@ -466,6 +466,7 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     order = check_int(trim_order, "trim_order", 1, TRIM_ORDER_MAX)
     lab = check_labels(labels, f.shape[0])
     topo = _topology(f, v.shape[0], topology)
+    v = normalise_scale(v)[0]  # exact: the same result at any scale
     geometry = face_geometry(v, f)
     return _trim_validated(v, f, lab, angle, order, topo, geometry, geometry[0])
 

@@ -27,11 +27,37 @@ __all__ = [
     "SLIVER_TOL",
     "TINY_TOL",
     "face_geometry",
+    "normalise_scale",
     "pair_dots",
 ]
 
 SLIVER_TOL = 1e-10
 TINY_TOL = 1e-12
+
+
+def normalise_scale(vertices):
+    """`vertices` scaled by a power of two so that the largest magnitude
+    lies in [0.5, 1), and that power's exponent ``e`` (``vertices ==
+    ldexp(result, e)``).
+
+    The scaling is exact (only the exponents change; nothing underflows
+    unless the input spans more than about 2**1000 itself), so every
+    normal, every angle and every relative threshold comes out as for the
+    unscaled input, bit for bit, while squares and cross products of the
+    coordinates can no longer overflow or underflow: a mesh at 1e300 or
+    1e-300 segments as it does at 1. (Translating to the bounding-box
+    centre as well would round the coordinates.)
+    """
+    if vertices.size == 0:
+        return vertices, 0
+    lo, hi = bounding_box(vertices)
+    biggest = max(float(np.abs(lo).max()), float(np.abs(hi).max()))
+    if biggest == 0.0:
+        return vertices, 0
+    e = math.frexp(biggest)[1]
+    if e == 0:
+        return vertices, 0
+    return np.ldexp(vertices, -e), e
 
 
 def face_geometry(vertices, faces):
@@ -56,7 +82,8 @@ def face_geometry(vertices, faces):
     if faces.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool)
     lo, hi = bounding_box(vertices)
-    diag = float(np.linalg.norm(hi - lo))
+    with np.errstate(over="ignore"):  # (callers that normalise never overflow)
+        diag = float(np.linalg.norm(hi - lo))
     return _face_geometry(vertices, faces, (TINY_TOL * diag) ** 2)
 
 

@@ -59,6 +59,7 @@ from contextlib import contextmanager
 import math
 import os
 import re
+import stat
 import tempfile
 from dataclasses import dataclass
 
@@ -358,10 +359,14 @@ def read_mesh(path, *, tolerance=None):
     data = _read_bytes(name)
     if not data.strip():
         raise ReadError(f"{name}: file is empty")
+    if suffix in (".obj", ".off", ".ply") and data.startswith(_BOM):
+        data = data[len(_BOM):]  # a UTF-8 byte order mark before text
     try:
         parsed = _READERS[suffix](name, data)
     except ReadError:
         raise
+    except MemoryError:
+        raise ReadError(f"{name}: not enough memory to read it") from None
     except Exception as exc:  # any parser failure becomes one line naming the file
         raise ReadError(f"{name}: cannot parse {suffix[1:].upper()} file ({_one_line(exc)})") from exc
     vertices, faces, n_source_faces, n_parts = parsed
@@ -390,16 +395,84 @@ def read_mesh(path, *, tolerance=None):
     )
 
 
+_BOM = b"\xef\xbb\xbf"
+
+
 def _read_bytes(name):
-    if not os.path.exists(name):
-        raise ReadError(f"{name}: file not found")
-    if os.path.isdir(name):
-        raise ReadError(f"{name}: is a directory, not a file")
+    """The bytes of the regular file `name`.
+
+    Anything else (a directory, a FIFO, a device such as ``/dev/zero`` or
+    ``/dev/urandom``, a socket) is refused before it is read, so reading
+    never blocks and never runs without end: the file is checked with
+    ``stat``, opened non-blocking and checked again on its descriptor
+    (which is what is read), then read for the size it has.
+    """
     try:
-        with open(name, "rb") as fh:
-            return fh.read()
+        st = os.stat(name)
+    except FileNotFoundError:
+        raise ReadError(f"{name}: file not found") from None
     except OSError as exc:
-        raise ReadError(f"{name}: cannot read file ({exc.strerror or exc})") from exc
+        raise ReadError(f"{name}: cannot read file ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ReadError(f"{name}: is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ReadError(f"{name}: is a {_file_kind(st.st_mode)}, not a regular file")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(name, flags)
+    except OSError as exc:
+        raise ReadError(f"{name}: cannot read file ({exc.strerror or exc})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):  # replaced between the two checks
+            raise ReadError(f"{name}: is a {_file_kind(st.st_mode)}, not a regular file")
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = -1
+            data = fh.read(st.st_size + 1)
+            # (a file that grows while it is read: keep what it had)
+            return data[: st.st_size] if len(data) > st.st_size else data
+    except OSError as exc:
+        raise ReadError(f"{name}: cannot read file ({exc.strerror or exc})") from None
+    except MemoryError:
+        raise ReadError(f"{name}: not enough memory to read {st.st_size:,} bytes") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+
+
+def _file_kind(mode):
+    for test, kind in ((stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISCHR, "character device"),
+                       (stat.S_ISBLK, "block device"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return kind
+    return "special file"
+
+
+# Records are split at \n, \r\n and \r only: `str.splitlines` also splits
+# at \x0b \x0c \x1c-\x1e \x85 U+2028 U+2029, which a comment or name may hold.
+_NEWLINE = re.compile(r"\r\n|\r|\n")
+# Tokens are separated by ASCII blanks only (`str.split()` also splits at
+# \x1c-\x1f and Unicode spaces).
+_BLANKS = re.compile(r"[ \t\x0b\x0c]+")
+_ASCII_BLANKS = " \t\x0b\x0c\r\n"
+
+
+def _records(text):
+    """The lines of `text` (see `_NEWLINE`) and a tokenizer for them."""
+    lines = _NEWLINE.split(text)
+    if any(c.isspace() for c in set(text).difference(_ASCII_BLANKS)):
+        def tokens(line):
+            return [t for t in _BLANKS.split(line) if t]
+    else:  # only ASCII blanks: the fast split is the same
+        def tokens(line):
+            return line.split()
+    return lines, tokens
+
+
+def _index_out_of_range(name, values):
+    big = max(values, key=abs)
+    shown = str(big) if len(str(big)) <= 30 else f"{str(big)[:12]}...({len(str(big))} digits)"
+    return ReadError(f"{name}: face index {shown} is out of range")
 
 
 def _one_line(exc):
@@ -407,13 +480,16 @@ def _one_line(exc):
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _fan(flat, counts):
+def _fan(flat, counts, name="mesh"):
     """Triangle fans of polygons given as concatenated corners and sizes.
 
     Polygon ``(v0, ..., vk)`` gives ``(v0, vi, vi+1)`` for ``i = 1..k-1``,
     in place. Polygons with fewer than 3 corners give nothing.
     """
-    flat = np.asarray(flat, dtype=np.int64)
+    try:
+        flat = np.asarray(flat, dtype=np.int64)
+    except OverflowError:  # a Python int beyond 64 bits
+        raise _index_out_of_range(name, flat) from None
     counts = np.asarray(counts, dtype=np.int64)
     if counts.size and flat.size == 3 * counts.size and (counts == 3).all():
         return flat.reshape(-1, 3).copy()  # triangles only: nothing to fan
@@ -443,13 +519,14 @@ def _read_obj(name, data):
     flat = []
     counts = []
     pending = ""
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    lines, split = _records(text)
+    for lineno, raw in enumerate(lines, start=1):
         line = pending + raw
         if line.endswith("\\"):
             pending = line[:-1] + " "
             continue
         pending = ""
-        tokens = line.split()
+        tokens = split(line)
         if not tokens:
             continue
         key = tokens[0]
@@ -474,7 +551,7 @@ def _read_obj(name, data):
             flat.extend(i - 1 if i > 0 else n_v + i for i in idx)
             counts.append(len(idx))
     vertices = np.array(verts, dtype=np.float64).reshape(-1, 3)
-    faces = _fan(flat, counts)
+    faces = _fan(flat, counts, name)
     return vertices, faces, len(counts), 1
 
 
@@ -484,8 +561,9 @@ _OFF_HEADER = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
 def _read_off(name, data):
     text = _text(name, data)
     lines = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        tokens = raw.split("#", 1)[0].split()
+    records, split = _records(text)
+    for lineno, raw in enumerate(records, start=1):
+        tokens = split(raw.split("#", 1)[0])
         if tokens:
             lines.append((lineno, tokens))
     if not lines:
@@ -535,7 +613,7 @@ def _read_off(name, data):
             raise ReadError(f"{name}: line {lineno}: face lists {len(idx)} of its {k} corners")
         flat.extend(idx)
         counts.append(k)
-    return vertices, _fan(flat, counts), n_f, 1
+    return vertices, _fan(flat, counts, name), n_f, 1
 
 
 _STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
@@ -675,7 +753,9 @@ class _PlyHeader:
 
 def _ply_header(name, data):
     """Parse the header of a PLY file (format 1.0)."""
-    end = re.search(rb"^[ \t]*end_header[ \t]*\r?$", data[:1 << 20], flags=re.MULTILINE)
+    # The header may be long (comments), but it is text before the body:
+    # look for its end in the whole file (what is read is the file anyway).
+    end = re.search(rb"^[ \t]*end_header[ \t]*\r?$", data, flags=re.MULTILINE)
     first = data[: data.find(b"\n")] if b"\n" in data else data[:40]
     if first.strip() != b"ply":
         shown = first.strip()[:20].decode("latin-1")
@@ -684,11 +764,12 @@ def _ply_header(name, data):
         raise ReadError(f"{name}: PLY header is not terminated (no 'end_header' line)")
     nl = data.find(b"\n", end.end())
     body = len(data) if nl < 0 else nl + 1
-    lines = data[: end.start()].decode("latin-1").split("\n")
+    lines = data[: end.start()].split(b"\n")
     endian = fmt = None
     elements = []  # [name, length, [properties]]
-    for lineno, raw in enumerate(lines[1:], start=2):
-        tokens = raw.split()
+    for lineno, raw_bytes in enumerate(lines[1:], start=2):
+        raw = raw_bytes.decode("latin-1")
+        tokens = [t.decode("latin-1") for t in raw_bytes.split()]  # ASCII blanks only
         if not tokens or tokens[0] in ("comment", "obj_info"):
             continue
         key = tokens[0]
@@ -749,6 +830,17 @@ def _ply_header(name, data):
         raise ReadError(f"{name}: PLY header has no format line")
     if len({e[0] for e in elements}) != len(elements):
         raise ReadError(f"{name}: PLY header declares an element twice")
+    # Declared counts against the file, before anything is allocated: a
+    # binary record takes at least its scalars' and list counts' bytes, an
+    # ASCII one at least one value and a separator.
+    room = len(data) - body
+    for ename, length, props in elements:
+        least = 2 if endian is None else sum((p.count or p.dtype).itemsize for p in props)
+        if length and least and length > room // least:
+            raise ReadError(
+                f"{name}: file is truncated (expected {length} {ename[:40]} records, "
+                f"found {room // least})"
+            )
     return _PlyHeader(
         endian=endian,
         elements=tuple(_PlyElement(n, k, tuple(p)) for n, k, p in elements),
@@ -781,7 +873,16 @@ def _read_ply(name, data):
             raise ReadError(f"{name}: PLY face element has no 'vertex_indices' list")
         key = lists[0]
     flat, counts = elements["face"][key]
-    return vertices, _fan(flat.astype(np.int64), counts.astype(np.int64)), counts.size, 1
+    if flat.dtype.kind == "f":
+        # Float indices: whole numbers are indices, anything else is an error
+        # (a cast would truncate 1.7 to 1 without a word).
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(flat) | (flat != np.floor(flat))
+        if bad.any():
+            raise ReadError(f"{name}: PLY face index {float(flat[np.flatnonzero(bad)[0]])!r} is not a whole number")
+        if flat.size and np.abs(flat).max() >= 2.0**63:
+            raise ReadError(f"{name}: PLY face index {float(np.abs(flat).max())!r} is out of range")
+    return vertices, _fan(flat.astype(np.int64), counts.astype(np.int64), name), counts.size, 1
 
 
 def _ply_ascii_elements(name, data, header):
@@ -1021,19 +1122,142 @@ def _ply_constant_lists(data, pos, n, props):
     return arr, n * dtype.itemsize
 
 
+_GLB_MAGIC = b"glTF"
+_GLB_JSON = 0x4E4F534A
+_GLB_BIN = 0x004E4942
+_GLTF_COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+_GLTF_TYPE_SIZE = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+def _glb_document(name, data):
+    """The JSON document and binary chunk length of a GLB container, checked."""
+    if len(data) < 20 or data[:4] != _GLB_MAGIC:
+        raise ReadError(f"{name}: not a GLB file (no 'glTF' magic)")
+    version, length = (int.from_bytes(data[i : i + 4], "little") for i in (4, 8))
+    if version != 2:
+        raise ReadError(f"{name}: unsupported GLB version {version} (only 2 is read)")
+    if length > len(data):
+        raise ReadError(f"{name}: file is truncated (GLB header declares {length:,} bytes, found {len(data):,})")
+    chunk_len, chunk_type = (int.from_bytes(data[i : i + 4], "little") for i in (12, 16))
+    if chunk_type != _GLB_JSON:
+        raise ReadError(f"{name}: malformed GLB (its first chunk is not JSON)")
+    if 20 + chunk_len > length:
+        raise ReadError(f"{name}: file is truncated (GLB JSON chunk of {chunk_len:,} bytes)")
+    doc = _gltf_json(name, data[20 : 20 + chunk_len])
+    pos = 20 + chunk_len + (-chunk_len % 4)
+    bin_len = 0
+    if pos + 8 <= length:
+        bl, bt = (int.from_bytes(data[i : i + 4], "little") for i in (pos, pos + 4))
+        if bt == _GLB_BIN:
+            if pos + 8 + bl > length:
+                raise ReadError(f"{name}: file is truncated (GLB binary chunk of {bl:,} bytes)")
+            bin_len = bl
+    return doc, bin_len
+
+
+def _gltf_json(name, text):
+    try:
+        doc = json.loads(text.decode("utf-8-sig") if isinstance(text, bytes) else text)
+    except UnicodeDecodeError:
+        raise ReadError(f"{name}: malformed glTF (its JSON is not UTF-8 text)") from None
+    except (ValueError, RecursionError):
+        raise ReadError(f"{name}: not a glTF file (it is not JSON text)") from None
+    if not isinstance(doc, dict):
+        raise ReadError(f"{name}: malformed glTF (its JSON is not an object)")
+    return doc
+
+
+def _gltf_check_sizes(name, doc, bin_len, folder):
+    """Declared buffer, view and accessor sizes against each other and the
+    file (or the files a .gltf names), before trimesh allocates anything."""
+    def items(key):
+        value = doc.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
+            raise ReadError(f"{name}: malformed glTF ('{key}' is not a list of objects)")
+        return value
+
+    def count(obj, key, default=None):
+        value = obj.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ReadError(f"{name}: malformed glTF ({key} {str(value)[:30]!r} is not a count)")
+        return value
+
+    sizes = []
+    for i, buf in enumerate(items("buffers")):
+        n = count(buf, "byteLength")
+        uri = buf.get("uri")
+        if uri is None:
+            have = bin_len
+        elif not isinstance(uri, str):
+            raise ReadError(f"{name}: malformed glTF (buffer {i} uri is not a string)")
+        elif uri.startswith("data:"):
+            have = len(uri)  # base64: at least as long as what it holds
+        else:
+            have = _gltf_external_size(name, folder, uri)
+        if n > have:
+            raise ReadError(f"{name}: glTF buffer {i} declares {n:,} bytes, only {have:,} are there")
+        sizes.append(n)
+    views = []
+    for i, view in enumerate(items("bufferViews")):
+        b = count(view, "buffer")
+        if b >= len(sizes):
+            raise ReadError(f"{name}: glTF bufferView {i} names buffer {b}, which does not exist")
+        off, n = count(view, "byteOffset", 0), count(view, "byteLength")
+        if off + n > sizes[b]:
+            raise ReadError(f"{name}: glTF bufferView {i} ({off:,} + {n:,} bytes) runs past its buffer")
+        views.append((n, count(view, "byteStride", 0)))
+    for i, acc in enumerate(items("accessors")):
+        n = count(acc, "count")
+        size = _GLTF_COMPONENT_BYTES.get(acc.get("componentType"), 4) * _GLTF_TYPE_SIZE.get(acc.get("type"), 1)
+        if "bufferView" not in acc:
+            if n > 1 << 28:
+                raise ReadError(f"{name}: glTF accessor {i} declares {n:,} elements without data")
+            continue
+        v = count(acc, "bufferView")
+        if v >= len(views):
+            raise ReadError(f"{name}: glTF accessor {i} names bufferView {v}, which does not exist")
+        off = count(acc, "byteOffset", 0)
+        length, stride = views[v]
+        need = 0 if n == 0 else off + (n - 1) * max(stride, size) + size
+        if need > length:
+            raise ReadError(f"{name}: glTF accessor {i} needs {need:,} bytes, its bufferView has {length:,}")
+    for i, image in enumerate(items("images")):
+        uri = image.get("uri")
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            _gltf_external_size(name, folder, uri)
+
+
+def _gltf_external_size(name, folder, uri):
+    """The size of the regular file a .gltf's relative `uri` names."""
+    from urllib.parse import unquote
+
+    if folder is None:
+        raise ReadError(f"{name}: a GLB cannot reference the external file {uri[:60]!r}")
+    path = os.path.join(folder, unquote(uri))
+    try:
+        st = os.stat(path)
+    except OSError:
+        raise ReadError(f"{name}: glTF references {uri[:60]!r}, which cannot be read") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ReadError(f"{name}: glTF references {uri[:60]!r}, which is not a regular file")
+    return st.st_size
+
+
 def _read_gltf(name, data):
+    suffix = os.path.splitext(name)[1].lower()
+    if suffix == ".glb":
+        doc, bin_len = _glb_document(name, data)
+        _gltf_check_sizes(name, doc, bin_len, None)
+    else:
+        doc = _gltf_json(name, data)
+        _gltf_check_sizes(name, doc, 0, os.path.dirname(os.path.abspath(name)))
     import trimesh
 
-    suffix = os.path.splitext(name)[1].lower()
     if suffix == ".glb":
         scene = trimesh.load(
             _stdio.BytesIO(data), file_type="glb", process=False, force="scene"
         )
     else:
-        try:
-            json.loads(data)
-        except ValueError:
-            raise ReadError(f"{name}: not a glTF file (it is not JSON text)") from None
         # a .gltf may reference buffers next to it: load by path for the resolver
         scene = trimesh.load(name, file_type="gltf", process=False, force="scene")
     graph = scene.graph
@@ -1106,7 +1330,7 @@ def read_labels(path, n_faces=None):
     if not isinstance(name, str):
         name = os.fsdecode(name)
     text = _text(name, _read_bytes(name))
-    lines = text.splitlines()
+    lines = _NEWLINE.split(text)
     while lines and not lines[-1].strip():
         lines.pop()
     labels = np.empty(len(lines), dtype=np.int64)

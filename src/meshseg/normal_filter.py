@@ -83,7 +83,7 @@ from numba import njit
 
 from ._validate import SMOOTHING_MAX, check_angle, check_bool, check_int, check_mesh, check_real
 from .adjacency import build_topology
-from .geometry import face_geometry
+from .geometry import face_geometry, normalise_scale
 
 __all__ = ["filter_normals", "NEIGHBORHOODS", "METHODS"]
 
@@ -178,6 +178,11 @@ def filter_normals(
     method = check_method(method)
     params = check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood, method)
     unoriented = check_bool(unoriented, "unoriented")
+    # Scale invariance (docs/ALGORITHM.md "Scale"): an exact power-of-two
+    # scaling of the mesh, and of `sigma_s` with it.
+    vertices, exponent = normalise_scale(vertices)
+    if params[2] is not None:
+        params = (params[0], params[1], math.ldexp(params[2], -exponent), params[3])
     normals, areas, degenerate = face_geometry(vertices, faces)
     topo = build_topology(faces, vertices.shape[0])
     return _filter(vertices, faces, topo, normals, areas, degenerate, *params, unoriented, method)

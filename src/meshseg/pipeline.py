@@ -24,7 +24,7 @@ from numba import njit
 from ._validate import (SMOOTHING_MAX, TRIM_ORDER_MAX, check_angle, check_bool, check_int, check_mesh,
                         canonical, check_progress)
 from .adjacency import FAN_LIMIT, Topology, build_topology, ring_neighbours
-from .geometry import face_geometry
+from .geometry import face_geometry, normalise_scale
 from .labels import relabel_first_appearance
 from .normal_filter import check_method, filter_normals_prepared
 from .region_merging import RegionHierarchy, region_merging_kernel
@@ -39,7 +39,7 @@ STAGES = ("triangle_merging", "region_merging", "boundary_trimming")
 class _Context:
     """What a `Segmentation` needs to derive more results without recomputing."""
 
-    vertices: np.ndarray
+    vertices: np.ndarray  # normalised (`meshseg.geometry.normalise_scale`)
     faces: np.ndarray
     topology: Topology
     normals: np.ndarray
@@ -47,6 +47,8 @@ class _Context:
     degenerate: np.ndarray
     unoriented: bool
     seg_normals: np.ndarray  # the normals the stages compare (filtered or `normals`)
+    exponent: int = 0  # input vertices == ldexp(vertices, exponent); areas scale by 4**exponent
+    input_vertices: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,7 +127,7 @@ class Segmentation:
         ctx = self._context
         trim = self.parameters["trim_angle"]
         return boundary_network(
-            ctx.vertices,
+            ctx.vertices if ctx.input_vertices is None else ctx.input_vertices,
             ctx.faces,
             self.labels,
             trim_angle=15.0 if trim is None else trim,
@@ -264,6 +266,10 @@ def segment(
     {'triangle_merging': 6, 'region_merging': 6, 'boundary_trimming': 6}
     """
     vertices, faces = check_mesh(vertices, faces)
+    # Scale invariance: the stages see the mesh scaled by an exact power of
+    # two (docs/ALGORITHM.md "Scale"); areas are scaled back for the result.
+    input_vertices = vertices
+    vertices, exponent = normalise_scale(vertices)
     tri_angle = check_angle(tri_angle, "tri_angle")
     lsc = check_bool(lsc, "lsc")
     region_angle = check_angle(region_angle, "region_angle", allow_none=True)
@@ -299,7 +305,8 @@ def segment(
     if normal_smoothing:
         seg_normals = filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate,
                                               normal_smoothing, unoriented, normal_filter)
-    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented, seg_normals)
+    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented, seg_normals, exponent,
+                   input_vertices)
     roots, flip = triangle_merging_kernel(seg_normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
     labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
     del roots
@@ -356,6 +363,9 @@ def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
     labels = np.array(labels, dtype=np.int64)
     stage_labels = {k: np.array(v, dtype=np.int64) for k, v in stage_labels.items()}
     stats = region_statistics(ctx.normals, ctx.areas, ctx.degenerate, labels, unoriented=ctx.unoriented)
+    if ctx.exponent:
+        with np.errstate(over="ignore"):  # (an area beyond 1e308 is reported as inf)
+            stats = (np.ldexp(stats[0], 2 * ctx.exponent),) + tuple(stats[1:])
     return Segmentation(
         labels=labels,
         n_regions=int(stats[0].shape[0]),
