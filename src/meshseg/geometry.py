@@ -105,10 +105,10 @@ def bounding_box(vertices):
 
 @njit(cache=True)
 def _face_geometry(vertices, faces, tiny_sq):
-    # One pass over the faces. The rounding is that of the numpy expressions
-    # this replaces, so the normals are unchanged bit for bit: ``np.cross``,
-    # ``einsum("ij,ij->i", x, x)`` (which sums a row as (x0^2 + x2^2) + x1^2)
-    # and a true division by the length.
+    # One pass over the faces. From the face's first corner in coordinate
+    # order, the rounding is that of ``np.cross``, ``einsum("ij,ij->i", x,
+    # x)`` (which sums a row as (x0^2 + x2^2) + x1^2) and a true division by
+    # the length.
     m = faces.shape[0]
     normals = np.zeros((m, 3))
     areas = np.empty(m)
@@ -117,6 +117,15 @@ def _face_geometry(vertices, faces, tiny_sq):
         a = faces[i, 0]
         b = faces[i, 1]
         c = faces[i, 2]
+        # Start at the corner with the smallest coordinates (x, then y, then
+        # z), keeping the winding: the rounding of the cross product then
+        # does not depend on which corner the face lists first, nor on the
+        # vertex numbering, so rotated faces and renumbered vertices give
+        # the same normals bit for bit.
+        if _before(vertices, b, a) and not _before(vertices, c, b):
+            a, b, c = b, c, a
+        elif _before(vertices, c, a) and _before(vertices, c, b):
+            a, b, c = c, a, b
         a0 = vertices[a, 0]
         a1 = vertices[a, 1]
         a2 = vertices[a, 2]
@@ -145,6 +154,15 @@ def _face_geometry(vertices, faces, tiny_sq):
             normals[i, 1] = c1 / twice
             normals[i, 2] = c2 / twice
     return normals, areas, degenerate
+
+
+@njit(cache=True, inline="always")
+def _before(vertices, p, q):
+    """Whether vertex p's coordinates come before q's (lexicographically)."""
+    for j in range(3):
+        if vertices[p, j] != vertices[q, j]:
+            return vertices[p, j] < vertices[q, j]
+    return False
 
 
 def pair_dots(normals, pairs, *, unoriented=False):

@@ -212,7 +212,8 @@ def _weld_roots(v, tolerance):
         return np.zeros(0, dtype=np.int64)
     lo, hi = bounding_box(canonical(v, np.float64))
     if tolerance is None:
-        tol = WELD_TOLERANCE * float(np.linalg.norm(hi - lo))
+        # (halves first: the diagonal of coordinates near 1e308 overflows)
+        tol = WELD_TOLERANCE * 2.0 * math.hypot(*(hi * 0.5 - lo * 0.5))
     else:
         tol = check_real(tolerance, "tolerance", "a length")
         if tol < 0:
@@ -220,12 +221,11 @@ def _weld_roots(v, tolerance):
     if tol == 0.0:
         _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
         return first[inverse.reshape(-1)].astype(np.int64)
-    scaled = (v - lo) / (2.0 * tol)
-    if float(scaled.max()) > 2.0**52:
-        raise ValueError(
-            f"`tolerance` {tol!r} is too small for coordinates spanning "
-            f"{float(np.ptp(v, axis=0).max())!r}"
-        )
+    with np.errstate(over="ignore"):  # (a tiny tolerance: refused just below)
+        scaled = (v * 0.5 - lo * 0.5) / tol
+    if not float(scaled.max()) <= 2.0**52:
+        span = 2.0 * float((hi * 0.5 - lo * 0.5).max())
+        raise ValueError(f"`tolerance` {tol!r} is too small for coordinates spanning {span!r}")
     return _union_cells(scaled)
 
 
