@@ -21,9 +21,10 @@ from typing import Mapping
 import numpy as np
 from ._jit import njit
 
-from ._validate import check_angle, check_bool, check_int, check_mesh
-from .adjacency import Topology, build_topology
-from .geometry import face_geometry
+from ._validate import (SMOOTHING_MAX, TRIM_ORDER_MAX, check_angle, check_bool, check_int, check_mesh,
+                        canonical, check_progress)
+from .adjacency import FAN_LIMIT, Topology, build_topology, ring_neighbours
+from .geometry import face_geometry, normalise_scale
 from .labels import relabel_first_appearance
 from .normal_filter import check_method, filter_normals_prepared
 from .region_merging import RegionHierarchy, region_merging_kernel
@@ -38,7 +39,7 @@ STAGES = ("triangle_merging", "region_merging", "boundary_trimming")
 class _Context:
     """What a `Segmentation` needs to derive more results without recomputing."""
 
-    vertices: np.ndarray
+    vertices: np.ndarray  # normalised (`meshseg.geometry.normalise_scale`)
     faces: np.ndarray
     topology: Topology
     normals: np.ndarray
@@ -46,6 +47,8 @@ class _Context:
     degenerate: np.ndarray
     unoriented: bool
     seg_normals: np.ndarray  # the normals the stages compare (filtered or `normals`)
+    exponent: int = 0  # input vertices == ldexp(vertices, exponent); areas scale by 4**exponent
+    input_vertices: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,7 +127,7 @@ class Segmentation:
         ctx = self._context
         trim = self.parameters["trim_angle"]
         return boundary_network(
-            ctx.vertices,
+            ctx.vertices if ctx.input_vertices is None else ctx.input_vertices,
             ctx.faces,
             self.labels,
             trim_angle=15.0 if trim is None else trim,
@@ -246,13 +249,13 @@ def segment(
         trimming (paper Eq. 3 and 4; the paper uses 10-20). None skips
         stage 3.
     trim_order : int
-        N >= 1: noisy boundary parts are looked for within the N-th mesh-edge
+        N in [1, 100]: noisy boundary parts are looked for within the N-th mesh-edge
         neighbourhood of a segment-vertex.
     unoriented : bool
         Treat normals as lines (``|dot|``), for inconsistently wound input.
     normal_smoothing : int
         Iterations of bilateral normal filtering (`meshseg.filter_normals`
-        with its other defaults) before stage 1, >= 0; the three stages then
+        with its other defaults) before stage 1, in [0, 1000]; the three stages then
         compare the filtered normals. 0 (the default) is the paper: the
         plain face normals. For noisy input (the README's noisy-CAD setting
         uses 5). The region statistics of the result (`region_normals`,
@@ -266,7 +269,8 @@ def segment(
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
-        `STAGES`; for progress displays. Its return value is ignored.
+        `STAGES`; for progress displays. Its return value is ignored. One
+        that cannot take these two arguments is a TypeError at once.
 
     Returns
     -------
@@ -275,10 +279,14 @@ def segment(
     Raises
     ------
     TypeError
-        If an array has the wrong dtype or a parameter the wrong type.
+        If an array has the wrong dtype (not real numbers, or not integer
+        indices: booleans, complex, datetime/timedelta and object arrays
+        are refused) or a parameter the wrong type (booleans and strings
+        are not numbers, floats not integers).
     ValueError
         If an array is empty, has the wrong shape, NaN/inf coordinates or
-        out-of-range indices, or an angle is outside (0, 180).
+        out-of-range indices, an angle is outside (0, 180) or an integer
+        parameter outside its range.
 
     Notes
     -----
@@ -298,13 +306,17 @@ def segment(
     {'triangle_merging': 6, 'region_merging': 6, 'boundary_trimming': 6}
     """
     vertices, faces = check_mesh(vertices, faces)
+    # Scale invariance: the stages see the mesh scaled by an exact power of
+    # two (docs/ALGORITHM.md "Scale"); areas are scaled back for the result.
+    input_vertices = vertices
+    vertices, exponent = normalise_scale(vertices)
     tri_angle = check_angle(tri_angle, "tri_angle")
     lsc = check_bool(lsc, "lsc")
     region_angle = check_angle(region_angle, "region_angle", allow_none=True)
     trim_angle = check_angle(trim_angle, "trim_angle", allow_none=True)
-    trim_order = check_int(trim_order, "trim_order", 1)
+    trim_order = check_int(trim_order, "trim_order", 1, TRIM_ORDER_MAX)
     unoriented = check_bool(unoriented, "unoriented")
-    normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0)
+    normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0, SMOOTHING_MAX)
     normal_filter = check_method(normal_filter, "normal_filter")
     if normal_filter != "bilateral" and normal_smoothing == 0:
         raise ValueError(f"`normal_filter={normal_filter!r}` filters nothing with `normal_smoothing=0`; "
@@ -319,8 +331,7 @@ def segment(
         "normal_smoothing": normal_smoothing,
         "normal_filter": normal_filter,
     }
-    if progress is not None and not callable(progress):
-        raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
+    progress = check_progress(progress)
     report = progress if progress is not None else _silent
     _start_compile_helper(region_angle, trim_angle)
     stage_labels = {}
@@ -335,7 +346,8 @@ def segment(
     if normal_smoothing:
         seg_normals = filter_normals_prepared(vertices, faces, topo, normals, areas, degenerate,
                                               normal_smoothing, unoriented, normal_filter)
-    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented, seg_normals)
+    ctx = _Context(vertices, faces, topo, normals, areas, degenerate, unoriented, seg_normals, exponent,
+                   input_vertices)
     roots, flip = triangle_merging_kernel(seg_normals, degenerate, topo.face_pairs, tri_angle, lsc, unoriented)
     labels = _assign_degenerate(ctx, relabel_first_appearance(roots))
     del roots
@@ -404,6 +416,9 @@ def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
     labels = np.array(labels, dtype=np.int64)
     stage_labels = {k: np.array(v, dtype=np.int64) for k, v in stage_labels.items()}
     stats = region_statistics(ctx.normals, ctx.areas, ctx.degenerate, labels, unoriented=ctx.unoriented)
+    if ctx.exponent:
+        with np.errstate(over="ignore"):  # (an area beyond 1e308 is reported as inf)
+            stats = (np.ldexp(stats[0], 2 * ctx.exponent),) + tuple(stats[1:])
     return Segmentation(
         labels=labels,
         n_regions=int(stats[0].shape[0]),
@@ -447,10 +462,10 @@ def region_statistics(normals, areas, degenerate, labels, *, unoriented=False):
     k = int(labels.max()) + 1
     if not unoriented:
         return _oriented_statistics(
-            np.ascontiguousarray(normals, dtype=np.float64),
-            np.ascontiguousarray(areas, dtype=np.float64),
-            np.ascontiguousarray(degenerate, dtype=np.bool_),
-            np.ascontiguousarray(labels, dtype=np.int64),
+            canonical(normals, np.float64),
+            canonical(areas, np.float64),
+            canonical(degenerate, np.bool_),
+            canonical(labels, np.int64),
             k,
         )
     w = np.where(degenerate, 0.0, areas)
@@ -547,10 +562,18 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
     m = labels.shape[0]
     out = labels.copy()
     done = ~degenerate
+    # Each round decides the pending faces next to a face decided in the
+    # round before (the others see the same state as then, so they would
+    # stay undecided): a long chain of degenerate faces costs its length,
+    # not its length squared.
     pending = np.flatnonzero(degenerate)
     new_lab = np.empty(pending.shape[0], dtype=np.int64)
+    listed = np.full(m, -1, dtype=np.int64)
     cand = np.empty(3, dtype=np.int64)
     votes = np.empty(3, dtype=np.int64)
+    prev = -1
+    nxt = -1
+    rounds = 0
     while True:
         changed = 0
         # One round: decide every pending face from the previous round's state.
@@ -570,18 +593,30 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
                         dup = True
                 if dup:
                     continue
-                # Labels present on this edge (each counted once per edge).
-                for j in range(e_off[e], e_off[e + 1]):
+                # Labels present on this edge (each counted once per edge);
+                # on a fan, only f's two ring neighbours are adjacent (D1b).
+                lo = e_off[e]
+                hi = e_off[e + 1]
+                fan = hi - lo > FAN_LIMIT
+                if fan:
+                    prev, nxt = ring_neighbours(e_faces, lo, hi, f)
+                    hi = lo + 2
+                for j in range(lo, hi):
                     g = e_faces[j]
+                    if fan:
+                        g = prev if j == lo else nxt
                     if g == f or not done[g]:
                         continue
                     lg = out[g]
                     seen_on_edge = False
-                    for j2 in range(e_off[e], j):
-                        g2 = e_faces[j2]
-                        if g2 != f and done[g2] and out[g2] == lg:
-                            seen_on_edge = True
-                            break
+                    if fan:
+                        seen_on_edge = j > lo and done[prev] and prev != f and out[prev] == lg
+                    else:
+                        for j2 in range(lo, j):
+                            g2 = e_faces[j2]
+                            if g2 != f and done[g2] and out[g2] == lg:
+                                seen_on_edge = True
+                                break
                     if seen_on_edge:
                         continue
                     found = False
@@ -615,4 +650,31 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
                 changed += 1
         if changed == 0:
             break
+        # The next round: the pending neighbours of the faces just decided.
+        rounds += 1
+        nxt_pending = np.empty(new_lab.shape[0], dtype=np.int64)
+        n_next = 0
+        for i in range(pending.shape[0]):
+            if new_lab[i] < 0:
+                continue
+            f = pending[i]
+            for k in range(3):
+                e = face_edges[f, k]
+                if e < 0:
+                    continue
+                lo = e_off[e]
+                hi = e_off[e + 1]
+                fan = hi - lo > FAN_LIMIT
+                if fan:
+                    prev, nxt = ring_neighbours(e_faces, lo, hi, f)
+                    hi = lo + 2
+                for j in range(lo, hi):
+                    g = e_faces[j]
+                    if fan:
+                        g = prev if j == lo else nxt
+                    if not done[g] and listed[g] != rounds:
+                        listed[g] = rounds
+                        nxt_pending[n_next] = g
+                        n_next += 1
+        pending = nxt_pending[:n_next]
     return out
