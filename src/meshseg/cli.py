@@ -33,7 +33,10 @@ _STAGE_TITLE = {
     "triangle_merging": "triangle merging",
     "region_merging": "region merging",
     "boundary_trimming": "boundary trimming",
+    "surface_merging": "surface merging",
 }
+# the paper's three stages, then surface merging (--surfaces) as stage 4
+_STAGE_NUMBER_ALL = {**_STAGE_NUMBER, "surface_merging": 4}
 
 
 class CommandError(Exception):
@@ -460,7 +463,7 @@ def _segment_mesh(mesh, params, status):
     m = mesh.n_faces
 
     def progress(name, sec):
-        title = f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}"
+        title = f"stage {_STAGE_NUMBER_ALL[name]} {_STAGE_TITLE[name]}"
         if sec is None:
             status.set(f"{title} on {m:,} triangles")
         else:
@@ -493,6 +496,8 @@ def _stages_that_run(params):
         names.append("region_merging")
     if params["trim_angle"] is not None:
         names.append("boundary_trimming")
+    if params.get("surfaces"):
+        names.append("surface_merging")
     return tuple(names)
 
 
@@ -524,7 +529,7 @@ def _targets(outdir, stem, formats, stages):
     """(path, stage or None) for every file to write, in writing order."""
     out = [(os.path.join(outdir, f"{stem}.{fmt}"), None) for fmt in formats]
     for name in stages:
-        n = _STAGE_NUMBER[name]
+        n = _STAGE_NUMBER_ALL[name]
         for fmt in ("seg", "ply"):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
@@ -568,7 +573,7 @@ def _write_all(targets, mesh, seg, stats, status):
 
 def _summary(label, seg, seconds, written, outdir):
     counts = ", ".join(
-        f"stage {_STAGE_NUMBER[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
+        f"stage {_STAGE_NUMBER_ALL[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
     )
     names = ", ".join(os.path.basename(p) for p in written)
     where = os.path.normpath(outdir)

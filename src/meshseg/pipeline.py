@@ -81,6 +81,9 @@ class Segmentation:
         The arguments `segment` ran with.
     hierarchy : RegionHierarchy or None
         Stage 2's recorded merge sequence (None when stage 2 was skipped).
+    surface_merges : SurfaceMerges or None
+        Surface merging's recorded merge sequence (``surfaces=True``; see
+        `meshseg.surface_merging`), else None.
     """
 
     labels: np.ndarray
@@ -96,6 +99,7 @@ class Segmentation:
     parameters: Mapping[str, object]
     hierarchy: RegionHierarchy | None
     _context: _Context = field(repr=False)
+    surface_merges: object = None
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{k}={v}" for k, v in self.stage_region_counts.items())
@@ -176,7 +180,13 @@ class Segmentation:
             labels = _trim(self._context, labels, params["trim_angle"], params["trim_order"])
             stage_labels["boundary_trimming"] = labels
             seconds["boundary_trimming"] = time.perf_counter() - t0
-        return _build(self._context, labels, stage_labels, seconds, params, self.hierarchy)
+        merges = None
+        if params.get("surfaces"):
+            t0 = time.perf_counter()
+            labels, merges = _merge_surfaces(self._context, labels)
+            stage_labels["surface_merging"] = labels
+            seconds["surface_merging"] = time.perf_counter() - t0
+        return _build(self._context, labels, stage_labels, seconds, params, self.hierarchy, merges)
 
 
 def segment(
@@ -191,6 +201,7 @@ def segment(
     unoriented=False,
     normal_smoothing=0,
     normal_filter="bilateral",
+    surfaces=False,
     progress=None,
 ):
     """Segment a triangle mesh into regions of similar surface normal.
@@ -236,6 +247,14 @@ def segment(
         45-degree chamfers under stronger noise but merges faint creases and
         thin faces (the README's sharp-noisy-CAD setting uses it). Anything
         but the default needs `normal_smoothing` >= 1.
+    surfaces : bool
+        Run surface merging after the paper's stages (`meshseg.surface_merging`):
+        adjacent regions merge, best fit first, while one primitive surface
+        (plane, cylinder, cone, sphere, torus) fits their union within the
+        tolerance derived from the mesh's measured noise
+        (`meshseg.fit_surfaces`). Recorded in `Segmentation.surface_merges`
+        and ``stage_labels["surface_merging"]``. Off by default (the paper);
+        `meshseg.PRESETS["cad"]` turns it on.
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
@@ -279,6 +298,7 @@ def segment(
     unoriented = check_bool(unoriented, "unoriented")
     normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0)
     normal_filter = check_method(normal_filter, "normal_filter")
+    surfaces = check_bool(surfaces, "surfaces")
     if normal_filter != "bilateral" and normal_smoothing == 0:
         raise ValueError(f"`normal_filter={normal_filter!r}` filters nothing with `normal_smoothing=0`; "
                          "give `normal_smoothing` >= 1")
@@ -291,6 +311,7 @@ def segment(
         "unoriented": unoriented,
         "normal_smoothing": normal_smoothing,
         "normal_filter": normal_filter,
+        "surfaces": surfaces,
     }
     if progress is not None and not callable(progress):
         raise TypeError(f"`progress` must be callable or None, got {type(progress).__name__}")
@@ -335,7 +356,27 @@ def segment(
         seconds["boundary_trimming"] = time.perf_counter() - t0
         report("boundary_trimming", seconds["boundary_trimming"])
 
-    return _build(ctx, labels, stage_labels, seconds, params, hierarchy)
+    merges = None
+    if surfaces:
+        report("surface_merging", None)
+        t0 = time.perf_counter()
+        labels, merges = _merge_surfaces(ctx, labels)
+        stage_labels["surface_merging"] = labels
+        seconds["surface_merging"] = time.perf_counter() - t0
+        report("surface_merging", seconds["surface_merging"])
+
+    return _build(ctx, labels, stage_labels, seconds, params, hierarchy, merges)
+
+
+def _merge_surfaces(ctx, labels):
+    from .surface_merging import surface_merging
+    from .surfaces import SurfaceMesh, measure_noise
+
+    mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    measure_noise(mesh, labels)
+    out, record = surface_merging(mesh, labels, ctx.topology.face_pairs)
+    return out, record
 
 
 def _silent(stage, seconds):
@@ -358,7 +399,7 @@ def _trim(ctx, labels, trim_angle, trim_order):
     return relabel_first_appearance(out)
 
 
-def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
+def _build(ctx, labels, stage_labels, seconds, params, hierarchy, surface_merges=None):
     # Every array the result exposes is its own copy: editing one (they are
     # writeable) must not change another or what `at_region_angle` replays.
     labels = np.array(labels, dtype=np.int64)
@@ -380,6 +421,7 @@ def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
         parameters=MappingProxyType(dict(params)),
         hierarchy=hierarchy,
         _context=ctx,
+        surface_merges=surface_merges,
     )
 
 

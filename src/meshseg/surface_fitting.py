@@ -262,7 +262,7 @@ def _revolution_axis(p, w, nrm):
     return _unit(a), c
 
 
-def _lm(params, residual, w, floor, iters=_ITER * 2):
+def _lm(params, residual, w, floor, iters=_ITER):
     """Levenberg-Marquardt with forward-difference Jacobian and Huber weights."""
     x = np.array(params, dtype=np.float64)
     res = residual(x)

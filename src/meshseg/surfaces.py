@@ -53,7 +53,8 @@ __all__ = ["Surfaces", "fit_surfaces", "KINDS", "SurfaceMesh"]
 FLOOR_REL = 1e-6
 MAX_FIT_POINTS = 2000
 NOISE_MIN_VERTICES = 10
-SCREEN = 10.0  # cone and torus: closed-form estimates this far outside tolerance are not iterated
+DEFLECTION = math.radians(30.0)  # a face further from its surface's normals is a facet of a polyhedron
+SCREEN = 3.0  # cone and torus: closed-form estimates this far outside tolerance are not iterated
 NOISE_PATCHES = 400
 PLURAL = {"plane": "planes", "cylinder": "cylinders", "sphere": "spheres", "cone": "cones",
           "torus": "tori", "freeform": "freeform", "empty": "empty"}
@@ -296,7 +297,9 @@ class SurfaceMesh:
 
     def measure(self, kind, par, fidx, vid, w, nrm, tri):
         """RMS and largest vertex distance, RMS chord-normal angle (radians),
-        and the tessellation allowances (RMS and largest chord sag)."""
+        the tessellation allowances (RMS and largest chord sag), and the RMS
+        over faces of the largest angle between a face's normal and the
+        surface's at its corners (radians)."""
         pts = self.vertices[vid]
         sd = distances(kind, par, pts)
         d = np.abs(sd)
@@ -324,9 +327,16 @@ class SurfaceMesh:
         th_s = np.arccos(np.clip(np.abs(np.einsum("ijk,ijk->ij", sn[a], sn[b])), 0.0, 1.0))
         th_m = np.arccos(np.clip(np.abs(np.einsum("ijk,ijk->ij", nrm[a], nrm[b])), 0.0, 1.0))
         sag = length * np.minimum(th_s, th_m) / 8.0
-        return rms_d, max_d, rms_a, math.sqrt(float(np.mean(sag * sag))), float(sag.max())
+        # how far each face's normal is from the surface's at its own corners
+        dev = 0.0
+        if good.any():
+            fn = self.normals[fidx[good]]
+            cc = np.abs(np.einsum("ijk,ik->ij", sn[tri[good]], fn))
+            worst = np.arccos(np.clip(cc.min(axis=1), 0.0, 1.0))
+            dev = math.sqrt(float(fa @ (worst * worst)) / max(float(fa.sum()), 1e-300))
+        return rms_d, max_d, rms_a, math.sqrt(float(np.mean(sag * sag))), float(sag.max()), dev
 
-    def ratio(self, n, shape, rms_d, max_d, rms_a, sag_rms, sag_max):
+    def ratio(self, n, shape, rms_d, max_d, rms_a, sag_rms, sag_max, dev):
         """The largest of the three measures over its tolerance.
 
         `shape` is the region's RMS of sqrt(sum_i 1 / h_i^2) over its faces
@@ -337,7 +347,8 @@ class SurfaceMesh:
         tol_rms = self.floor + 2.0 * self.noise + sag_rms
         tol_max = self.floor + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * self.noise + sag_max
         tol_ang = 2.0 * (self.floor + self.noise) * shape
-        return max(rms_d / tol_rms, max_d / tol_max, rms_a / tol_ang)
+        tol_dev = DEFLECTION + tol_ang
+        return max(rms_d / tol_rms, max_d / tol_max, rms_a / tol_ang, dev / tol_dev)
 
     def prepare(self, fidx):
         """What the fits of the faces `fidx` need (gathered once): the full
@@ -398,17 +409,18 @@ class SurfaceMesh:
             out[kind] = self.fit_kind(kind, prep)
         return out
 
-    def select(self, fidx, kinds=KINDS, cache=None):
+    def select(self, fidx, kinds=KINDS, cache=None, force_small=True):
         """(kind, parameters, rms_d, max_d, rms_angle_rad, ratio) of the faces `fidx`.
 
         The first kind of `kinds` within tolerance, else ("freeform", the
         closest fit's parameters with ``closest``, ...). `cache` holds fits
-        already made (`first_fits`).
+        already made (`first_fits`). With `force_small`, a region of one or
+        two triangles is a plane whatever its fit.
         """
         prep = cache["_prep"] if cache else self.prepare(fidx)
         full, sample, _, shape = prep
         n = int(full[1].shape[0])
-        small = fidx.shape[0] <= 2
+        small = force_small and fidx.shape[0] <= 2
         best = None
         for kind in kinds:
             if cache is not None and kind in cache:
@@ -475,6 +487,17 @@ def region_face_lists(labels, k):
     return [order[bounds[r]:bounds[r + 1]] for r in range(k)]
 
 
+def measure_noise(mesh, labels):
+    """Set `mesh.noise` from the regions of `labels` (the first pass of
+    `fit_surfaces`); return the regions' face lists and first fits."""
+    labels = np.asarray(labels, dtype=np.int64)
+    k = int(labels.max()) + 1 if labels.size else 0
+    regions = region_face_lists(labels, k)
+    fits = [mesh.first_fits(fidx) if fidx.shape[0] else None for fidx in regions]
+    mesh.set_noise(fits, regions, labels)
+    return regions, fits
+
+
 def fit_surfaces(vertices, faces, labels, *, _mesh=None):
     """Fit a primitive surface to every region of a labelled mesh.
 
@@ -510,9 +533,7 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
     if labels.size and labels.min() < 0:
         raise ValueError(f"labels must be >= 0, got {int(labels.min())}")
     k = int(labels.max()) + 1 if labels.size else 0
-    regions = region_face_lists(labels, k)
-    fits = [mesh.first_fits(fidx) if fidx.shape[0] else None for fidx in regions]
-    mesh.set_noise(fits, regions, labels)
+    regions, fits = measure_noise(mesh, labels)
     kind = np.empty(k, dtype="<U8")
     rms_d = np.full(k, np.nan)
     max_d = np.full(k, np.nan)
