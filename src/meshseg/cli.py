@@ -43,7 +43,10 @@ _STAGE_TITLE = {
     "triangle_merging": "triangle merging",
     "region_merging": "region merging",
     "boundary_trimming": "boundary trimming",
+    "surface_merging": "surface merging",
 }
+# the paper's three stages, then surface merging (--surfaces) as stage 4
+_STAGE_NUMBER_ALL = {**_STAGE_NUMBER, "surface_merging": 4}
 
 
 class CommandError(Exception):
@@ -707,7 +710,7 @@ def _segment_mesh(mesh, params, status):
     m = mesh.n_faces
 
     def progress(name, sec):
-        title = f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}"
+        title = f"stage {_STAGE_NUMBER_ALL[name]} {_STAGE_TITLE[name]}"
         if sec is None:
             status.set(f"{title} on {m:,} triangles")
         else:
@@ -751,6 +754,8 @@ def _stages_that_run(params):
         names.append("region_merging")
     if params["trim_angle"] is not None:
         names.append("boundary_trimming")
+    if params.get("surfaces"):
+        names.append("surface_merging")
     return tuple(names)
 
 
@@ -783,7 +788,7 @@ def _targets(outdir, stem, formats, stages):
     suffix = {"simplified": "simplified.ply"}
     out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
-        n = _STAGE_NUMBER[name]
+        n = _STAGE_NUMBER_ALL[name]
         for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
@@ -849,7 +854,7 @@ def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=No
 
 def _summary(label, seg, seconds, written, outdir):
     counts = ", ".join(
-        f"stage {_STAGE_NUMBER[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
+        f"stage {_STAGE_NUMBER_ALL[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
     )
     names = ", ".join(os.path.basename(p) for p in written)
     where = os.path.normpath(outdir)
