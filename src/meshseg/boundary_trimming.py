@@ -102,9 +102,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
-from meshseg._validate import check_angle, check_int, check_labels, check_mesh
+from meshseg._validate import TRIM_ORDER_MAX, check_angle, check_int, check_labels, check_mesh
 from meshseg.boundary_network import (
     BoundaryNetwork,
     _ChainScratch,
@@ -115,7 +115,7 @@ from meshseg.boundary_network import (
     boundary_vertex_angles,
     segment_vertices,
 )
-from meshseg.geometry import face_geometry
+from meshseg.geometry import face_geometry, normalise_scale
 from meshseg.labels import split_connected
 from meshseg.noisy_part_removal import _edge_len, _slot_data
 from meshseg.region_noise import (
@@ -188,9 +188,10 @@ def trim_boundaries(vertices, faces, labels, *, trim_angle=15.0, trim_order=3, t
     """
     v, f = check_mesh(vertices, faces)
     angle = check_angle(trim_angle, "trim_angle")
-    order = check_int(trim_order, "trim_order", 1)
+    order = check_int(trim_order, "trim_order", 1, TRIM_ORDER_MAX)
     lab = check_labels(labels, f.shape[0])
     topo = _topology(f, v.shape[0], topology)
+    v = normalise_scale(v)[0]  # exact: the same result at any scale
     geometry = face_geometry(v, f)
     return _trim_validated(v, f, lab, angle, order, topo, geometry, geometry[0])
 

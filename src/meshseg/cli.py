@@ -3,8 +3,11 @@
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
 naming the file and the problem, exit status 2 for usage errors, 1 for
-input/output errors, 130 when interrupted, and a traceback only with
-``--debug``.
+input/output errors, 130 when interrupted (Ctrl-C, quietly), and a
+traceback only with ``--debug``. Every message is escaped
+(`meshseg.terminal`), warnings of other libraries are not shown, a closed
+or broken stdout is not an error (status 0 once the files are written), and
+each input's outputs are replaced as one set (`meshseg.output_set`).
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ import warnings
 
 # `meshseg.normal_filter.METHODS`, spelled out so that `--help` does not import numba.
 NORMAL_FILTERS = ("bilateral", "guided")
+# `meshseg._validate.TRIM_ORDER_MAX` and `SMOOTHING_MAX`, spelled out likewise.
+TRIM_ORDER_MAX = 100
+SMOOTHING_MAX = 1000
 
 __all__ = ["main", "run", "build_parser"]
 
@@ -37,7 +43,10 @@ _STAGE_TITLE = {
     "triangle_merging": "triangle merging",
     "region_merging": "region merging",
     "boundary_trimming": "boundary trimming",
+    "surface_merging": "surface merging",
 }
+# the paper's three stages, then surface merging (--surfaces) as stage 4
+_STAGE_NUMBER_ALL = {**_STAGE_NUMBER, "surface_merging": 4}
 
 
 class CommandError(Exception):
@@ -64,16 +73,18 @@ def _angle(text):
     return value
 
 
-def _whole_number(minimum):
-    """An argparse type: a whole number >= `minimum`."""
+def _whole_number(minimum, maximum=None):
+    """An argparse type: a whole number >= `minimum` (and <= `maximum`)."""
+    bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
 
     def parse(text):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected a whole number {bound}, got {text[:40]!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            shown = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} digits)"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {shown}")
         return value
 
     return parse
@@ -244,7 +255,7 @@ def _add_segment_args(p, *, outputs=True):
                        help="directory for the outputs, created if needed (default: .)")
     g = p.add_argument_group("noisy input")
     g.add_argument(
-        "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
+        "--normal-smoothing", type=_whole_number(0, SMOOTHING_MAX), default=0, metavar="K",
         help="K iterations of normal filtering (--normal-filter) before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
@@ -288,7 +299,7 @@ def _add_segment_args(p, *, outputs=True):
         help="skip stage 3",
     )
     g.add_argument(
-        "--trim-order", type=_whole_number(1), default=3, metavar="N",
+        "--trim-order", type=_whole_number(1, TRIM_ORDER_MAX), default=3, metavar="N",
         help="N: noisy boundary parts are looked for within N mesh edges of a "
         "segment-vertex, N >= 1 (default: 3)",
     )
@@ -671,7 +682,7 @@ def _segment_and_write(args, status):
     targets = _targets(outdir, stem, formats, stages)
     _clean_stale(outdir, targets)
     _check_targets(targets, [args.input], args.force)
-    _start_compile_helper(params)
+    _start_compile_helper(params, formats)
     seg, stats = _segment_mesh(mesh, params, status)
     written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status,
                          png_size=args.png_size, view=args.view)
@@ -699,7 +710,7 @@ def _segment_mesh(mesh, params, status):
     m = mesh.n_faces
 
     def progress(name, sec):
-        title = f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}"
+        title = f"stage {_STAGE_NUMBER_ALL[name]} {_STAGE_TITLE[name]}"
         if sec is None:
             status.set(f"{title} on {m:,} triangles")
         else:
@@ -728,10 +739,13 @@ def _input_stats(mesh, stats):
     return out
 
 
-def _start_compile_helper(params):
+def _start_compile_helper(params, formats=()):
     from .pipeline import _start_compile_helper as start
 
-    start(params["region_angle"], params["trim_angle"], extra=("statistics",))
+    extra = ["reading", "statistics"]
+    if any(f in ("html", "png") for f in formats):
+        extra.append("pictures")
+    start(params["region_angle"], params["trim_angle"], extra=extra)
 
 
 def _stages_that_run(params):
@@ -740,6 +754,8 @@ def _stages_that_run(params):
         names.append("region_merging")
     if params["trim_angle"] is not None:
         names.append("boundary_trimming")
+    if params.get("surfaces"):
+        names.append("surface_merging")
     return tuple(names)
 
 
@@ -772,7 +788,7 @@ def _targets(outdir, stem, formats, stages):
     suffix = {"simplified": "simplified.ply"}
     out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
-        n = _STAGE_NUMBER[name]
+        n = _STAGE_NUMBER_ALL[name]
         for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
@@ -838,7 +854,7 @@ def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=No
 
 def _summary(label, seg, seconds, written, outdir):
     counts = ", ".join(
-        f"stage {_STAGE_NUMBER[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
+        f"stage {_STAGE_NUMBER_ALL[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
     )
     names = ", ".join(os.path.basename(p) for p in written)
     where = os.path.normpath(outdir)
@@ -899,7 +915,7 @@ def _cmd_simplify(args):
         status.close()
     seconds = time.perf_counter() - t0
     kept = f", {res.n_untriangulable:,} kept as they were" if res.n_untriangulable else ""
-    print(
+    _print(
         f"{args.input}: {res.input_faces:,} -> {res.faces.shape[0]:,} triangles "
         f"({res.vertices.shape[0]:,} vertices), {res.n_regions:,} regions "
         f"({int(res.planar.sum()):,} planar{kept}), largest distance {res.max_distance:.3g} "
@@ -989,7 +1005,7 @@ def _cmd_demo(args):
         }
         _clean_stale(outdir, [t for ts in targets.values() for t in ts])
         _check_targets([t for ts in targets.values() for t in ts], [], args.force)
-        _start_compile_helper(params)
+        _start_compile_helper(params, DEMO_FORMATS)
         rows, written = [], []
         for key, title, vv, ff, mesh in models:
             status.set(f"segmenting {title}: {ff.shape[0]:,} triangles")
@@ -1015,10 +1031,10 @@ def _cmd_demo(args):
         f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
         "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
     )
-    print("pictures and viewers (open the .html files in a browser, offline):")
-    for path in written:
-        if path.endswith((".html", ".png")):
-            print(f"  {path}")
+    _print_block([
+        "pictures and viewers (open the .html files in a browser, offline):",
+        *(f"  {path}" for path in written if path.endswith((".html", ".png"))),
+    ])
     return 0
 
 

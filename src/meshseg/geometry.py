@@ -21,15 +21,43 @@ import math
 import numpy as np
 from ._jit import njit
 
+from ._validate import canonical
+
 __all__ = [
     "SLIVER_TOL",
     "TINY_TOL",
     "face_geometry",
+    "normalise_scale",
     "pair_dots",
 ]
 
 SLIVER_TOL = 1e-10
 TINY_TOL = 1e-12
+
+
+def normalise_scale(vertices):
+    """`vertices` scaled by a power of two so that the largest magnitude
+    lies in [0.5, 1), and that power's exponent ``e`` (``vertices ==
+    ldexp(result, e)``).
+
+    The scaling is exact (only the exponents change; nothing underflows
+    unless the input spans more than about 2**1000 itself), so every
+    normal, every angle and every relative threshold comes out as for the
+    unscaled input, bit for bit, while squares and cross products of the
+    coordinates can no longer overflow or underflow: a mesh at 1e300 or
+    1e-300 segments as it does at 1. (Translating to the bounding-box
+    centre as well would round the coordinates.)
+    """
+    if vertices.size == 0:
+        return vertices, 0
+    lo, hi = bounding_box(vertices)
+    biggest = max(float(np.abs(lo).max()), float(np.abs(hi).max()))
+    if biggest == 0.0:
+        return vertices, 0
+    e = math.frexp(biggest)[1]
+    if e == 0:
+        return vertices, 0
+    return np.ldexp(vertices, -e), e
 
 
 def face_geometry(vertices, faces):
@@ -49,12 +77,13 @@ def face_geometry(vertices, faces):
     degenerate : (m,) bool
         Faces without a usable normal (see the module notes).
     """
-    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    vertices = canonical(vertices, np.float64)
+    faces = canonical(faces, np.int64)
     if faces.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool)
     lo, hi = bounding_box(vertices)
-    diag = float(np.linalg.norm(hi - lo))
+    with np.errstate(over="ignore"):  # (callers that normalise never overflow)
+        diag = float(np.linalg.norm(hi - lo))
     return _face_geometry(vertices, faces, (TINY_TOL * diag) ** 2)
 
 
@@ -76,10 +105,10 @@ def bounding_box(vertices):
 
 @njit(cache=True)
 def _face_geometry(vertices, faces, tiny_sq):
-    # One pass over the faces. The rounding is that of the numpy expressions
-    # this replaces, so the normals are unchanged bit for bit: ``np.cross``,
-    # ``einsum("ij,ij->i", x, x)`` (which sums a row as (x0^2 + x2^2) + x1^2)
-    # and a true division by the length.
+    # One pass over the faces. From the face's first corner in coordinate
+    # order, the rounding is that of ``np.cross``, ``einsum("ij,ij->i", x,
+    # x)`` (which sums a row as (x0^2 + x2^2) + x1^2) and a true division by
+    # the length.
     m = faces.shape[0]
     normals = np.zeros((m, 3))
     areas = np.empty(m)
@@ -88,6 +117,15 @@ def _face_geometry(vertices, faces, tiny_sq):
         a = faces[i, 0]
         b = faces[i, 1]
         c = faces[i, 2]
+        # Start at the corner with the smallest coordinates (x, then y, then
+        # z), keeping the winding: the rounding of the cross product then
+        # does not depend on which corner the face lists first, nor on the
+        # vertex numbering, so rotated faces and renumbered vertices give
+        # the same normals bit for bit.
+        if _before(vertices, b, a) and not _before(vertices, c, b):
+            a, b, c = b, c, a
+        elif _before(vertices, c, a) and _before(vertices, c, b):
+            a, b, c = c, a, b
         a0 = vertices[a, 0]
         a1 = vertices[a, 1]
         a2 = vertices[a, 2]
@@ -116,6 +154,15 @@ def _face_geometry(vertices, faces, tiny_sq):
             normals[i, 1] = c1 / twice
             normals[i, 2] = c2 / twice
     return normals, areas, degenerate
+
+
+@njit(cache=True, inline="always")
+def _before(vertices, p, q):
+    """Whether vertex p's coordinates come before q's (lexicographically)."""
+    for j in range(3):
+        if vertices[p, j] != vertices[q, j]:
+            return vertices[p, j] < vertices[q, j]
+    return False
 
 
 def pair_dots(normals, pairs, *, unoriented=False):
