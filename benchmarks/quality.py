@@ -872,6 +872,8 @@ def main(argv=None):
     p.add_argument("--out", default=os.path.join(REPO, "benchmarks", "QUALITY.md"))
     p.add_argument("--quick", action="store_true",
                    help="fewer seeds, coarser remeshing, two small PSB models")
+    p.add_argument("--surfaces-only", action="store_true",
+                   help="run section 6 (fitted surfaces, the CAD preset) alone and replace it in --out")
     args = p.parse_args(argv)
     args.data = os.path.abspath(args.data)
     if not os.path.isdir(os.path.join(args.data, "groundtruth")):
@@ -892,6 +894,14 @@ def main(argv=None):
     meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), **NOISY_CAD)
     meshseg.segment(np.asarray(box.vertices), np.asarray(box.faces), **SHARP_CAD)
     log("warm-up done")
+    import quality_surfaces
+
+    if args.surfaces_only:
+        text = quality_surfaces.replace_section(args.out, quality_surfaces.section(args, log, sys.modules[__name__]))
+        with open(args.out, "w") as fh:
+            fh.write(text)
+        log(f"wrote section 6 of {args.out}")
+        return 0
 
     if not cgal_built():
         log(f"{PEER} not built: CGAL rows skipped (benchmarks/peers/build.sh builds it)")
@@ -904,6 +914,7 @@ def main(argv=None):
     parts.insert(1, targets_block(args, summary))
     parts.insert(3, noisy)
     parts.append(section_peers(tally))
+    parts.append(quality_surfaces.section(args, log, sys.modules[__name__]))
     with open(args.out, "w") as fh:
         fh.write("\n".join(parts))
     log(f"wrote {args.out}")

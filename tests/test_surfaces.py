@@ -23,13 +23,13 @@ def _angle(a, b):
 CASES = [
     ("plane", lambda: plane_grid(8)),
     ("cylinder", lambda: cylinder(sections=32, rows=6)),
-    ("cylinder", lambda: cylinder(sections=12, rows=2)),
+    ("cylinder", lambda: cylinder(sections=16, rows=2)),
     ("sphere", lambda: sphere_zone(rows=12, sections=32)),
-    ("sphere", lambda: sphere_zone(rows=6, sections=16)),
+    ("sphere", lambda: sphere_zone(rows=8, sections=16)),
     ("cone", lambda: cone(sections=32, rows=6)),
-    ("cone", lambda: cone(sections=12, rows=3)),
+    ("cone", lambda: cone(sections=16, rows=3)),
     ("torus", lambda: torus(sections=48, rows=24)),
-    ("torus", lambda: torus(sections=36, rows=8, v0=0.2, v1=2.5)),
+    ("torus", lambda: torus(sections=36, rows=10, v0=0.2, v1=2.5)),
 ]
 
 

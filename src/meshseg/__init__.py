@@ -15,6 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
+from .presets import PRESETS
 from .region_merging import RegionHierarchy
 from .surfaces import Surfaces, fit_surfaces
 
@@ -25,6 +26,7 @@ except PackageNotFoundError:  # running from a source tree without installing
 
 __all__ = [
     "Mesh",
+    "PRESETS",
     "ReadError",
     "RegionHierarchy",
     "STAGES",

@@ -179,36 +179,72 @@ def build_parser():
     return parser
 
 
+class _Default:
+    """An option's default, told apart from the same value given explicitly
+    (so that `--preset` fills in only the options not given)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __repr__(self):
+        return repr(self.value)
+
+
+# the `segment` keyword arguments the segment options set
+_SEGMENT_KEYS = ("tri_angle", "lsc", "region_angle", "trim_angle", "trim_order", "unoriented",
+                 "normal_smoothing", "normal_filter", "surfaces")
+
+
+def _resolve_segment_args(args):
+    """Replace every option left at its default by the preset's value (when
+    `--preset` is given) or by the default, in place."""
+    from .presets import PRESETS
+
+    preset = PRESETS[args.preset] if getattr(args, "preset", None) else {}
+    for key in _SEGMENT_KEYS:
+        val = getattr(args, key, None)
+        if isinstance(val, _Default):
+            setattr(args, key, preset.get(key, val.value))
+
+
 def _add_segment_args(p):
+    from .presets import PRESETS
+
     p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf); never modified")
     p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
+    p.add_argument(
+        "--preset", choices=sorted(PRESETS), default=None,
+        help="start from a named setting (meshseg.PRESETS): paper (the defaults) or cad "
+        "(CAD tessellations: stage 1 alone at 10 degrees, then surface merging); "
+        "options given explicitly override it",
+    )
     g = p.add_argument_group("noisy input")
     g.add_argument(
-        "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
+        "--normal-smoothing", type=_whole_number(0), default=_Default(0), metavar="K",
         help="K iterations of normal filtering (--normal-filter) before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
     )
     g.add_argument(
-        "--normal-filter", choices=NORMAL_FILTERS, default="bilateral",
+        "--normal-filter", choices=NORMAL_FILTERS, default=_Default("bilateral"),
         help="the filter of --normal-smoothing: bilateral, or guided (keeps 45-degree "
         "chamfers under stronger noise, merges faint creases and thin faces) "
         "(default: bilateral)",
     )
     g = p.add_argument_group("stage 1: triangle merging (paper 3.1)")
     g.add_argument(
-        "--tri-angle", type=_angle, default=20.0, metavar="DEG",
+        "--tri-angle", type=_angle, default=_Default(20.0), metavar="DEG",
         help="δTri: largest normal angle inside a stage-1 region, degrees in (0, 180) (default: 20)",
     )
     g.add_argument(
-        "--no-lsc", dest="lsc", action="store_false",
+        "--no-lsc", dest="lsc", action="store_false", default=_Default(True),
         help="turn off LSC, the local shape constraint (Eq. 1); compare neighbours only "
         "(Eq. 2), so smooth curved surfaces merge (default: LSC on)",
     )
     g = p.add_argument_group("stage 2: region merging (paper 3.2)")
     x = g.add_mutually_exclusive_group()
     x.add_argument(
-        "--region-angle", type=_angle, default=30.0, metavar="DEG",
+        "--region-angle", type=_angle, default=_Default(30.0), metavar="DEG",
         help="δRgn: merge adjacent regions whose mean normals are within this, "
         "degrees in (0, 180) (default: 30)",
     )
@@ -219,7 +255,7 @@ def _add_segment_args(p):
     g = p.add_argument_group("stage 3: boundary trimming (paper 3.3)")
     x = g.add_mutually_exclusive_group()
     x.add_argument(
-        "--trim-angle", type=_angle, default=15.0, metavar="DEG",
+        "--trim-angle", type=_angle, default=_Default(15.0), metavar="DEG",
         help="δB: straightness tolerance of region boundaries (Eq. 3, 4), "
         "degrees in (0, 180); the paper uses 10-20 (default: 15)",
     )
@@ -228,13 +264,20 @@ def _add_segment_args(p):
         help="skip stage 3",
     )
     g.add_argument(
-        "--trim-order", type=_whole_number(1), default=3, metavar="N",
+        "--trim-order", type=_whole_number(1), default=_Default(3), metavar="N",
         help="N: noisy boundary parts are looked for within N mesh edges of a "
         "segment-vertex, N >= 1 (default: 3)",
     )
+    g = p.add_argument_group("stage 4: surface merging")
+    g.add_argument(
+        "--surfaces", action="store_true", default=_Default(False),
+        help="after the paper's stages, merge adjacent regions while one plane, cylinder, "
+        "cone, sphere or torus fits their union within the tolerance measured from the "
+        "mesh's noise (default: off; on in --preset cad)",
+    )
     g = p.add_argument_group("input and output")
     g.add_argument(
-        "--unoriented", action="store_true",
+        "--unoriented", action="store_true", default=_Default(False),
         help="treat normals as lines (|cos|), for inconsistently wound meshes",
     )
     g.add_argument(
@@ -314,6 +357,8 @@ def main(argv=None):
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if hasattr(args, "tri_angle"):
+            _resolve_segment_args(args)
         if getattr(args, "normal_filter", "bilateral") != "bilateral" and args.normal_smoothing == 0:
             parser.error(f"argument --normal-filter: {args.normal_filter} filtering needs "
                          "--normal-smoothing K with K >= 1")
@@ -434,6 +479,7 @@ def _cmd_segment(args):
         "unoriented": args.unoriented,
         "normal_smoothing": args.normal_smoothing,
         "normal_filter": args.normal_filter,
+        "surfaces": args.surfaces,
     }
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()

@@ -183,7 +183,7 @@ class Segmentation:
         merges = None
         if params.get("surfaces"):
             t0 = time.perf_counter()
-            labels, merges = _merge_surfaces(self._context, labels)
+            labels, merges = _merge_surfaces(self._context, labels, params["tri_angle"])
             stage_labels["surface_merging"] = labels
             seconds["surface_merging"] = time.perf_counter() - t0
         return _build(self._context, labels, stage_labels, seconds, params, self.hierarchy, merges)
@@ -360,7 +360,7 @@ def segment(
     if surfaces:
         report("surface_merging", None)
         t0 = time.perf_counter()
-        labels, merges = _merge_surfaces(ctx, labels)
+        labels, merges = _merge_surfaces(ctx, labels, tri_angle)
         stage_labels["surface_merging"] = labels
         seconds["surface_merging"] = time.perf_counter() - t0
         report("surface_merging", seconds["surface_merging"])
@@ -368,14 +368,41 @@ def segment(
     return _build(ctx, labels, stage_labels, seconds, params, hierarchy, merges)
 
 
-def _merge_surfaces(ctx, labels):
+def _merge_surfaces(ctx, labels, tri_angle):
+    """Surface merging, then splitting of what no primitive fits.
+
+    A region left freeform after merging is cut again by stage 1 (LSC on)
+    restricted to its own faces at half the angle (down to 1/8 of
+    `tri_angle`), and merging runs again from the new regions; the record
+    is that of the last round (docs/ALGORITHM.md, S9).
+    """
     from .surface_merging import surface_merging
     from .surfaces import SurfaceMesh, measure_noise
 
     mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     measure_noise(mesh, labels)
-    out, record = surface_merging(mesh, labels, ctx.topology.face_pairs)
+    pairs = ctx.topology.face_pairs
+    out, record = surface_merging(mesh, labels, pairs)
+    angle = tri_angle
+    for _ in range(3):
+        from .surfaces import region_face_lists
+
+        k = int(out.max()) + 1
+        free = np.zeros(k, dtype=bool)
+        for r, fidx in enumerate(region_face_lists(out, k)):
+            if fidx.shape[0] > 2 and mesh.select(fidx)[0] == "freeform":
+                free[r] = True
+        if not free.any():
+            break
+        angle = angle / 2.0
+        inside = free[out]
+        same = (out[pairs[:, 0]] == out[pairs[:, 1]]) & inside[pairs[:, 0]]
+        roots, _ = triangle_merging_kernel(ctx.seg_normals, ctx.degenerate, pairs[same], angle, True, ctx.unoriented)
+        # faces outside freeform regions keep their region; inside, the new cut
+        key = np.where(inside, k + roots, out)
+        start = relabel_first_appearance(key)
+        out, record = surface_merging(mesh, start, pairs)
     return out, record
 
 

@@ -53,7 +53,7 @@ __all__ = ["Surfaces", "fit_surfaces", "KINDS", "SurfaceMesh"]
 FLOOR_REL = 1e-6
 MAX_FIT_POINTS = 2000
 NOISE_MIN_VERTICES = 10
-DEFLECTION = math.radians(30.0)  # a face further from its surface's normals is a facet of a polyhedron
+DEFLECTION = math.radians(15.0)  # a face further from its surface's normals is a facet of a polyhedron
 SCREEN = 3.0  # cone and torus: closed-form estimates this far outside tolerance are not iterated
 NOISE_PATCHES = 400
 PLURAL = {"plane": "planes", "cylinder": "cylinders", "sphere": "spheres", "cone": "cones",
@@ -297,9 +297,9 @@ class SurfaceMesh:
 
     def measure(self, kind, par, fidx, vid, w, nrm, tri):
         """RMS and largest vertex distance, RMS chord-normal angle (radians),
-        the tessellation allowances (RMS and largest chord sag), and the RMS
-        over faces of the largest angle between a face's normal and the
-        surface's at its corners (radians)."""
+        the tessellation allowances (RMS and largest chord sag), and the
+        largest angle between a face's normal and the surface's at one of its
+        corners (radians)."""
         pts = self.vertices[vid]
         sd = distances(kind, par, pts)
         d = np.abs(sd)
@@ -332,8 +332,7 @@ class SurfaceMesh:
         if good.any():
             fn = self.normals[fidx[good]]
             cc = np.abs(np.einsum("ijk,ik->ij", sn[tri[good]], fn))
-            worst = np.arccos(np.clip(cc.min(axis=1), 0.0, 1.0))
-            dev = math.sqrt(float(fa @ (worst * worst)) / max(float(fa.sum()), 1e-300))
+            dev = float(np.arccos(np.clip(cc.min(), 0.0, 1.0)))
         return rms_d, max_d, rms_a, math.sqrt(float(np.mean(sag * sag))), float(sag.max()), dev
 
     def ratio(self, n, shape, rms_d, max_d, rms_a, sag_rms, sag_max, dev):
@@ -347,7 +346,7 @@ class SurfaceMesh:
         tol_rms = self.floor + 2.0 * self.noise + sag_rms
         tol_max = self.floor + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * self.noise + sag_max
         tol_ang = 2.0 * (self.floor + self.noise) * shape
-        tol_dev = DEFLECTION + tol_ang
+        tol_dev = DEFLECTION + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * (self.floor + self.noise) * shape
         return max(rms_d / tol_rms, max_d / tol_max, rms_a / tol_ang, dev / tol_dev)
 
     def prepare(self, fidx):
@@ -383,7 +382,7 @@ class SurfaceMesh:
     def fit_kind(self, kind, prep):
         """(parameters, measures on the sample) of one kind, or (None, None)."""
         (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri) = prep[:2]
-        if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 2):
+        if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 1):
             return None, None
         screen = None
         if kind in ("cone", "torus"):

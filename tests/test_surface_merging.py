@@ -1,0 +1,141 @@
+"""Surface merging (segment(surfaces=True)) and PRESETS["cad"]."""
+
+import math
+import pathlib
+
+import numpy as np
+import pytest
+import trimesh
+
+import meshseg
+from meshseg.cli import main
+from meshseg.metrics import rand_index_error
+from surface_meshes import cylinder, noisy, place
+
+DATA = pathlib.Path(__file__).parent / "data"
+
+
+def _same_partition(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    pairs = set(zip(a.tolist(), b.tolist()))
+    return len(pairs) == len(set(a.tolist())) == len(set(b.tolist()))
+
+
+def plane_then_cylinder(bend_deg=3.0, radius=3.0, arc_deg=60.0, width=4.0, n_plane=12, n_arc=24, n_y=8):
+    """A flat strip z = 0 for x in [-4, 0], then a cylindrical strip of
+    `radius` whose tangent at x = 0 is `bend_deg` off the plane (a crease of
+    `bend_deg` degrees). Returns (vertices, faces, truth: 0 plane, 1 cylinder)."""
+    b = math.radians(bend_deg)
+    xs = np.linspace(-4.0, 0.0, n_plane + 1)
+    prof = [(x, 0.0) for x in xs]
+    # the circle tangent to direction (cos b, sin b) at the origin, bending up
+    cx, cz = -radius * math.sin(b), radius * math.cos(b)
+    for t in np.linspace(0.0, math.radians(arc_deg), n_arc + 1)[1:]:
+        ang = -math.pi / 2 + b + t
+        prof.append((cx + radius * math.cos(ang), cz + radius * math.sin(ang)))
+    prof = np.array(prof)
+    ys = np.linspace(0.0, width, n_y + 1)
+    n_p = prof.shape[0]
+    v = np.array([(x, y, z) for (x, z) in prof for y in ys])
+    idx = np.arange(n_p * (n_y + 1)).reshape(n_p, n_y + 1)
+    a, bb, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    f = np.concatenate([np.stack([a, bb, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    col = np.concatenate([np.arange(n_p - 1)[:, None].repeat(n_y, 1).ravel()] * 2)
+    truth = (col >= n_plane).astype(np.int64)
+    return v, f, truth
+
+
+def test_plane_meeting_a_cylinder_at_3_degrees_is_split():
+    v, f, truth = plane_then_cylinder(3.0)
+    paper = meshseg.segment(v, f, lsc=False)
+    assert paper.n_regions == 1  # normals alone cannot see a 3-degree crease
+    seg = meshseg.segment(v, f, **meshseg.PRESETS["cad"])
+    assert _same_partition(seg.labels, truth)
+    kinds = {seg.surfaces.kind[seg.labels[truth == 0][0]], seg.surfaces.kind[seg.labels[truth == 1][0]]}
+    assert kinds == {"plane", "cylinder"}
+    r = seg.labels[truth == 1][0]
+    assert seg.surfaces.parameters(r)["radius"] == pytest.approx(3.0, rel=1e-6)
+
+
+def test_two_halves_of_a_cylinder_merge_and_the_record_replays():
+    m = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=24)
+    c = m.triangles_center
+    nz = m.face_normals[:, 2]
+    start = np.where(nz > 0.99, 2, np.where(nz < -0.99, 3, np.where(c[:, 0] > 0, 0, 1)))
+    seg = meshseg.segment(m.vertices, m.faces, region_angle=None, trim_angle=None, lsc=True, tri_angle=1.0,
+                          surfaces=True)
+    assert seg.n_regions == 3
+    assert sorted(seg.surfaces.counts().items()) == [("cylinder", 1), ("plane", 2)]
+    rec = seg.surface_merges
+    assert np.array_equal(rec.labels_at(), seg.labels)
+    assert np.array_equal(rec.labels_at(0), seg.stage_labels["triangle_merging"])
+    assert rec.n_merges == seg.stage_region_counts["triangle_merging"] - 3
+    assert np.all(rec.ratios <= 1.0) and set(rec.kinds) <= {"plane", "cylinder"}
+    with pytest.raises(ValueError):
+        rec.labels_at(rec.n_merges + 1)
+    # the two halves as the starting regions merge too
+    from meshseg.surface_merging import surface_merging
+    from meshseg.surfaces import SurfaceMesh, measure_noise
+
+    mesh = SurfaceMesh(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64))
+    measure_noise(mesh, start)
+    out, rec = surface_merging(mesh, start, seg.topology.face_pairs)
+    assert rec.merges.tolist() == [[0, 1]] and rec.kinds.tolist() == ["cylinder"]
+    assert _same_partition(out, np.where(start == 1, 0, start))
+
+
+def test_surfaces_false_is_the_paper_and_deterministic():
+    m = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=16)
+    a = meshseg.segment(m.vertices, m.faces)
+    assert a.surface_merges is None and "surface_merging" not in a.stage_labels
+    assert a.parameters["surfaces"] is False
+    b = meshseg.segment(m.vertices, m.faces, **meshseg.PRESETS["cad"])
+    c = meshseg.segment(m.vertices, m.faces, **meshseg.PRESETS["cad"])
+    assert np.array_equal(b.labels, c.labels)
+    assert dict(meshseg.PRESETS["paper"]) == {k: a.parameters[k] for k in meshseg.PRESETS["paper"]}
+    with pytest.raises(TypeError):
+        meshseg.segment(m.vertices, m.faces, surfaces="yes")
+
+
+def test_noisy_cylinder_with_caps_comes_out_whole():
+    v0, f0 = cylinder(radius=2.0, height=4.0, sections=24, rows=4)
+    v, _ = place(v0, 3)
+    v = noisy(v, f0, 2.0, 3)
+    seg = meshseg.segment(v, f0, **meshseg.PRESETS["cad"])
+    assert seg.n_regions == 1
+    assert seg.surfaces.kind[0] == "cylinder"
+
+
+# 1-7-11-11-14-23 is left out: two of its planes meeting at a shallow angle
+# merge into a cylinder (exactly two facets of one; docs/ALGORITHM.md S7).
+@pytest.mark.parametrize("name", ["0-0-1-2-4-23", "2-7-10-10-14-23"])
+def test_mfcad_parts_with_the_cad_preset_equal_the_surface_truth(name):
+    mesh = meshseg.read_mesh(DATA / f"{name}.off")
+    truth = meshseg.read_labels(DATA / f"{name}.surface.seg", n_faces=mesh.n_faces)
+    seg = meshseg.segment(mesh.vertices, mesh.faces, **meshseg.PRESETS["cad"])
+    assert _same_partition(seg.labels, truth)
+    assert rand_index_error(mesh.vertices, mesh.faces, seg.labels, truth) == 0.0
+    assert set(seg.surfaces.kind) == {"plane"}
+
+
+def test_cli_preset_and_explicit_options(capsys, tmp_path):
+    m = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=20)
+    path = tmp_path / "can.ply"
+    m.export(path)
+    code = main(["segment", str(path), "-o", str(tmp_path / "a"), "--preset", "cad", "--format", "seg"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "stage 4: 3" in out and "2 planes, 1 cylinder" not in out  # surfaces named only when written
+    code = main(["segment", str(path), "-o", str(tmp_path / "b"), "--preset", "cad", "--tri-angle", "30",
+                 "--format", "json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    import json
+
+    rep = json.loads((tmp_path / "b" / "can.json").read_text())
+    assert rep["parameters"]["tri_angle"] == 30.0 and rep["parameters"]["surfaces"] is True
+    assert rep["parameters"]["normal_smoothing"] == 0 and rep["parameters"]["region_angle"] is None
+    assert "2 planes, 1 cylinder" in out
+    code = main(["segment", str(path), "-o", str(tmp_path / "c"), "--surfaces", "--format", "seg"])
+    out, err = capsys.readouterr()
+    assert code == 0 and "stage 4:" in out
