@@ -105,6 +105,15 @@ def section(args, log, q):
         fit_rows.append(row)
         targets.append((name, "fitting, X = 5: right kind >= 95% of area", share >= 0.95, row[3]))
         for x in (5.0, 10.0):
+            if not args.noisy_preset:
+                # surface merging from stage 1's regions of a noisy remesh is
+                # not run by default: its region count says why
+                vn = q.add_noise(v, f, x, 0)
+                s1 = meshseg.segment(vn, f, **{**cad, "surfaces": False})
+                seg_rows.append([name, f"remeshed, X = {x:g}", 0, nt, f"not run (stage 1: {s1.n_regions:,} regions)",
+                                 "", "", "", "", "", "**no** (not run)"])
+                targets.append((name, f"CAD preset, X = {x:g}: count within 10%, RI error <= 1%", False, "not run"))
+                continue
             ns, ris, secs, summ = [], [], [], ""
             for seed in seeds:
                 vn = q.add_noise(v, f, x, seed)
