@@ -12,11 +12,14 @@ constraint, iterative region merging and boundary trimming.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .batching import batch
 from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
 from .presets import PRESETS
 from .region_merging import RegionHierarchy
+from .simplify import Simplification, simplify
+from .html_viewer import show
 from .surfaces import Surfaces, fit_surfaces
 
 try:
@@ -31,13 +34,17 @@ __all__ = [
     "RegionHierarchy",
     "STAGES",
     "Segmentation",
+    "Simplification",
     "Surfaces",
     "__version__",
+    "batch",
     "filter_normals",
     "fit_surfaces",
     "read_labels",
     "read_mesh",
     "segment",
+    "simplify",
+    "show",
     "weld_vertices",
     "write_labels",
 ]

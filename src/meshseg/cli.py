@@ -1,10 +1,13 @@
-"""The ``meshseg`` command line: ``segment``, ``info``, ``demo``, ``evaluate``.
+"""The ``meshseg`` command line: ``segment``, ``simplify``, ``info``, ``demo``, ``evaluate``, ``batch``.
 
 Thin by design: each subcommand reads, calls the library, and writes. This
 is the only place where exceptions become messages: one line on stderr
 naming the file and the problem, exit status 2 for usage errors, 1 for
-input/output errors, 130 when interrupted, and a traceback only with
-``--debug``.
+input/output errors, 130 when interrupted (Ctrl-C, quietly), and a
+traceback only with ``--debug``. Every message is escaped
+(`meshseg.terminal`), warnings of other libraries are not shown, a closed
+or broken stdout is not an error (status 0 once the files are written), and
+each input's outputs are replaced as one set (`meshseg.output_set`).
 """
 
 from __future__ import annotations
@@ -17,14 +20,21 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 
 # `meshseg.normal_filter.METHODS`, spelled out so that `--help` does not import numba.
 NORMAL_FILTERS = ("bilateral", "guided")
+# `meshseg._validate.TRIM_ORDER_MAX` and `SMOOTHING_MAX`, spelled out likewise.
+TRIM_ORDER_MAX = 100
+SMOOTHING_MAX = 1000
 
 __all__ = ["main", "run", "build_parser"]
 
-FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "surfaces.csv")
+FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", "simplified", "html", "png",
+           "surfaces.csv")
 DEFAULT_FORMATS = ("seg", "ply", "json")
+DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
+DEMO_PNG_SIZE = (800, 600)
 # "all" is every format of the segmentation itself; the surface table is asked for by name
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "surfaces": ("surfaces.csv",),
                    "all": tuple(f for f in FORMATS if f != "surfaces.csv")}
@@ -63,19 +73,40 @@ def _angle(text):
     return value
 
 
-def _whole_number(minimum):
-    """An argparse type: a whole number >= `minimum`."""
+def _whole_number(minimum, maximum=None):
+    """An argparse type: a whole number >= `minimum` (and <= `maximum`)."""
+    bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
 
     def parse(text):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected a whole number {bound}, got {text[:40]!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            shown = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} digits)"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {shown}")
         return value
 
     return parse
+
+
+def _png_size(text):
+    from .render import parse_size
+
+    try:
+        return parse_size(text)
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _view(text):
+    from .render import parse_view
+
+    try:
+        parse_view(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _formats(text):
@@ -132,6 +163,25 @@ def build_parser():
     p.set_defaults(handler=_cmd_segment)
 
     p = sub.add_parser(
+        "simplify", parents=[common],
+        help="segment a mesh and write a light mesh whose planar regions are few large triangles",
+        description=(
+            "Segment INPUT, replace every planar region by a triangulation of its "
+            "boundary corners (non-planar regions keep their triangles) and write "
+            "OUTPUT (.ply .obj .stl .glb, region colours where the format has them)."
+        ),
+    )
+    _add_segment_args(p, outputs=False)
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT",
+                   help="output mesh file (.ply .obj .stl .glb)")
+    p.add_argument(
+        "--tolerance", type=_distance, default=None, metavar="D",
+        help="largest plane-fit distance of a planar region and largest vertex move "
+        "(default: from the mesh's measured noise, see docs/ALGORITHM.md)",
+    )
+    p.set_defaults(handler=_cmd_simplify)
+
+    p = sub.add_parser(
         "info", parents=[common],
         help="what meshseg sees in a mesh file (no segmentation)",
         description=(
@@ -176,6 +226,24 @@ def build_parser():
     p.add_argument("ground_truths", metavar="GROUNDTRUTH", nargs="+", help="reference .seg file(s)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON")
     p.set_defaults(handler=_cmd_evaluate)
+
+    p = sub.add_parser(
+        "batch", parents=[common],
+        help="segment every mesh of folders, patterns or lists, on a local or Dask cluster",
+        description=(
+            "Segment every INPUT file as 'meshseg segment' would, with the same options, "
+            "writing each file's outputs under OUTDIR in its relative folder, on a local "
+            "cluster of -j single-threaded worker processes or the Dask cluster at "
+            "--scheduler. One record per file goes to OUTDIR/meshseg-batch.jsonl as it "
+            "ends (ok, error, timeout or crashed); --resume finishes an interrupted batch. "
+            "Exit status 1 when some file is not ok."
+        ),
+    )
+    _add_segment_args(p)
+    from .batching import add_arguments as _add_batch_args
+
+    _add_batch_args(p)
+    p.set_defaults(handler=_cmd_batch)
     return parser
 
 
@@ -207,11 +275,14 @@ def _resolve_segment_args(args):
             setattr(args, key, preset.get(key, val.value))
 
 
-def _add_segment_args(p):
+def _add_segment_args(p, *, outputs=True):
+    """The segment options; with `outputs`, also ``--outdir``, ``--format`` and ``--stages``."""
     from .presets import PRESETS
 
     p.add_argument("input", metavar="INPUT", help="mesh file (.obj .ply .stl .off .glb .gltf); never modified")
-    p.add_argument("-o", "--outdir", default=".", help="directory for the outputs, created if needed (default: .)")
+    if outputs:
+        p.add_argument("-o", "--outdir", default=".",
+                       help="directory for the outputs, created if needed (default: .)")
     p.add_argument(
         "--preset", choices=sorted(PRESETS), default=None,
         help="start from a named setting (meshseg.PRESETS): paper (the defaults) or cad "
@@ -220,7 +291,7 @@ def _add_segment_args(p):
     )
     g = p.add_argument_group("noisy input")
     g.add_argument(
-        "--normal-smoothing", type=_whole_number(0), default=_Default(0), metavar="K",
+        "--normal-smoothing", type=_whole_number(0, SMOOTHING_MAX), default=_Default(0), metavar="K",
         help="K iterations of normal filtering (--normal-filter) before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
@@ -264,7 +335,7 @@ def _add_segment_args(p):
         help="skip stage 3",
     )
     g.add_argument(
-        "--trim-order", type=_whole_number(1), default=_Default(3), metavar="N",
+        "--trim-order", type=_whole_number(1, TRIM_ORDER_MAX), default=_Default(3), metavar="N",
         help="N: noisy boundary parts are looked for within N mesh edges of a "
         "segment-vertex, N >= 1 (default: 3)",
     )
@@ -280,17 +351,31 @@ def _add_segment_args(p):
         "--unoriented", action="store_true", default=_Default(False),
         help="treat normals as lines (|cos|), for inconsistently wound meshes",
     )
-    g.add_argument(
-        "--format", dest="formats", action="append", type=_formats, metavar="LIST",
-        help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
-        "group per region), glb, npz (labels of every stage), edges (boundary "
-        "polylines: edges.obj and edges.ply), surfaces (STEM.surfaces.csv: the fitted "
-        "surface of every region), or all (all but surfaces) (default: seg,ply,json)",
-    )
-    g.add_argument(
-        "--stages", action="store_true",
-        help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...)",
-    )
+    if outputs:
+        g.add_argument(
+            "--format", dest="formats", action="append", type=_formats, metavar="LIST",
+            help="comma-separated outputs, repeatable: seg, ply, json, obj (a 'g region_K' "
+            "group per region), glb, npz (labels of every stage), edges (boundary "
+            "polylines: edges.obj and edges.ply), simplified (STEM.simplified.ply, see "
+            "'meshseg simplify'), html (interactive viewer, one offline "
+            "page), png (picture), surfaces (STEM.surfaces.csv: the fitted surface of every "
+            "region), or all (all but surfaces) (default: seg,ply,json)",
+        )
+        g.add_argument(
+            "--stages", action="store_true",
+            help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...; "
+            "and STEM.stageN.png with --format png)",
+        )
+        g.add_argument(
+            "--png-size", type=_png_size, default=(1600, 1200), metavar="WxH",
+            help="size of the .png pictures in pixels (default: 1600x1200)",
+        )
+        g.add_argument(
+            "--view", type=_view, default="iso", metavar="VIEW",
+            help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
+            "left, right, top, bottom or X,Y,Z, written --view=-1,-1,1 when it starts with a "
+        "minus (default: iso, i.e. 1,1,1)",
+        )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
 
@@ -308,13 +393,45 @@ def run():
     freeing every module and numba's compiled code takes about 0.25 s, as
     long as segmenting a 200k-triangle mesh.
     """
+    from .terminal import open_missing_std_streams
+
+    open_missing_std_streams()
+    _exit_on_interrupt()
     code = main()
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except (OSError, ValueError):  # a closed or broken pipe: exit as Python would
-        sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # closed or broken: nothing to lose
+            pass
     os._exit(code)
+
+
+def _exit_on_interrupt():
+    """Ctrl-C ends the command at once, quietly, with status 130.
+
+    Python raises KeyboardInterrupt wherever the main thread happens to be:
+    inside numba's compiler (which may swallow it), or on the return of a
+    compiled kernel (where it surfaces as a SystemError). The command
+    instead handles SIGINT itself: it leaves the output directory as it
+    was (`meshseg.output_set.abandon_all`) and exits. A kernel that is
+    running finishes first; nothing runs Python code before it returns.
+    Left alone when SIGINT is ignored (a background job).
+    """
+    import signal
+
+    def on_interrupt(signum, frame):
+        try:
+            from .output_set import abandon_all
+
+            abandon_all()
+        finally:
+            os._exit(130)
+
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, on_interrupt)
+    except (ValueError, OSError):  # not the main thread
+        pass
 
 
 class _HideScipyLinalg:
@@ -368,13 +485,25 @@ def main(argv=None):
     if getattr(args, "handler", None) is None:
         parser.print_help(sys.stderr)
         return 2
+    with warnings.catch_warnings():
+        # one line per problem: numpy's RuntimeWarnings and other libraries'
+        # warnings are not shown (they are with --debug); meshseg's own
+        # warnings (e.g. no writable kernel cache) become one line each
+        warnings.showwarning = _warning_line
+        if not debug:
+            warnings.simplefilter("ignore")
+            warnings.filterwarnings("always", category=_meshseg_warning())
+        with _compile_notice():
+            return _run_handler(args, debug)
+
+
+def _run_handler(args, debug):
     from .io import ReadError
 
     try:
         return args.handler(args)
     except KeyboardInterrupt:
-        _fail("interrupted", debug)
-        return 130
+        return _interrupted(debug)
     except (ReadError, CommandError) as exc:
         _fail(str(exc), debug)
         return 1
@@ -383,6 +512,8 @@ def main(argv=None):
         _fail(f"{where}: {exc.strerror or exc}", debug)
         return 1
     except Exception as exc:  # a bug: say so in one line, details with --debug
+        if _caused_by_interrupt(exc):
+            return _interrupted(debug)
         text = " ".join(str(exc).split())
         _fail(
             f"internal error: {type(exc).__name__}: {text} (rerun with --debug for the traceback)",
@@ -391,10 +522,90 @@ def main(argv=None):
         return 1
 
 
-def _fail(message, debug):
+def _caused_by_interrupt(exc):
+    """Ctrl-C inside a compiled kernel surfaces as the SystemError of its return."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupted(debug):
+    """Ctrl-C: exit status 130, quietly (the temporary files are already removed)."""
     if debug:
         traceback.print_exc(file=sys.stderr)
-    print(f"meshseg: error: {message}", file=sys.stderr)
+    return 130
+
+
+def _fail(message, debug):
+    from .terminal import escape, write_line
+
+    if debug:
+        traceback.print_exc(file=sys.stderr)
+    write_line(sys.stderr, f"meshseg: error: {escape(message)}")
+
+
+def _meshseg_warning():
+    from ._jit import MeshsegWarning
+
+    return MeshsegWarning
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    from .terminal import escape, write_line
+
+    write_line(sys.stderr, f"meshseg: warning: {escape(' '.join(str(message).split()))}")
+
+
+class _compile_notice:
+    """While a command runs, meshseg's "compiling kernels" log record goes to stderr once."""
+
+    def __enter__(self):
+        import logging
+
+        self.logger = logging.getLogger("meshseg")
+        self.handler = _StderrNotice()
+        self.logger.addHandler(self.handler)
+        self.level = self.logger.level
+        if self.logger.getEffectiveLevel() > logging.INFO:
+            self.logger.setLevel(logging.INFO)
+        return self
+
+    def __exit__(self, *exc):
+        self.logger.removeHandler(self.handler)
+        self.logger.setLevel(self.level)
+        return False
+
+
+def _stderr_notice_class():
+    import logging
+
+    class StderrNotice(logging.Handler):
+        def emit(self, record):
+            from .terminal import escape, write_line
+
+            try:
+                text = escape(record.getMessage())
+            except Exception:  # a malformed record: not worth failing the command
+                return
+            prefix = "\r\x1b[K" if _isatty(sys.stderr) else ""
+            write_line(sys.stderr, f"{prefix}meshseg: {text}")
+
+    return StderrNotice
+
+
+def _StderrNotice():
+    return _stderr_notice_class()()
+
+
+def _isatty(stream):
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 # ----------------------------------------------------------------------------
@@ -417,8 +628,10 @@ class _Status:
     def set(self, text):
         if not self.enabled:
             return
+        from .terminal import escape
+
         with self._lock:
-            self._text = text
+            self._text = escape(text)
             self._t0 = time.perf_counter()
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, daemon=True)
@@ -429,8 +642,10 @@ class _Status:
         """Print a permanent line above the status line."""
         if not self.enabled:
             return
+        from .terminal import escape
+
         with self._lock:
-            sys.stderr.write(f"\r\x1b[K{line}\n")
+            sys.stderr.write(f"\r\x1b[K{escape(line)}\n")
             sys.stderr.flush()
 
     def close(self):
@@ -468,9 +683,8 @@ def _progress_enabled(args):
 # segment
 
 
-def _cmd_segment(args):
-    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
-    params = {
+def _segment_params(args):
+    return {
         "tri_angle": args.tri_angle,
         "lsc": args.lsc,
         "region_angle": args.region_angle,
@@ -481,25 +695,58 @@ def _cmd_segment(args):
         "normal_filter": args.normal_filter,
         "surfaces": args.surfaces,
     }
+
+
+def _cmd_segment(args):
     status = _Status(_progress_enabled(args))
     t0 = time.perf_counter()
     try:
-        from .io import read_mesh
-
-        status.set(f"reading {args.input}")
-        mesh = read_mesh(args.input)
-        stem = _stem(args.input)
-        outdir = _prepare_outdir(args.outdir)
-        stages = _stages_that_run(params) if args.stages else ()
-        targets = _targets(outdir, stem, formats, stages)
-        _check_targets(targets, [args.input], args.force)
-        seg, stats = _segment_mesh(mesh, params, status)
-        written = _write_all(targets, mesh, seg, stats, status)
+        seg, written, outdir = _segment_and_write(args, status)
     finally:
         status.close()
     seconds = time.perf_counter() - t0
-    print(_summary(args.input, seg, seconds, written, outdir))
+    _print(_summary(args.input, seg, seconds, written, outdir))
     return 0
+
+
+def _segment_and_write(args, status):
+    """Read ``args.input``, segment it with `args`' options and write the outputs.
+
+    What ``meshseg segment`` does for one file, without the printing; ``meshseg
+    batch`` calls it for every file with ``input``, ``outdir`` and ``force``
+    replaced. Returns ``(seg, written paths, outdir)``.
+    """
+    formats = _dedupe(f for group in (args.formats or [DEFAULT_FORMATS]) for f in group)
+    params = _segment_params(args)
+    from .io import read_mesh
+
+    status.set(f"reading {args.input}")
+    mesh = read_mesh(args.input)
+    stem = _stem(args.input)
+    outdir = _prepare_outdir(args.outdir)
+    stages = _stages_that_run(params) if args.stages else ()
+    targets = _targets(outdir, stem, formats, stages)
+    _clean_stale(outdir, targets)
+    _check_targets(targets, [args.input], args.force)
+    _start_compile_helper(params, formats)
+    seg, stats = _segment_mesh(mesh, params, status)
+    written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status,
+                         png_size=args.png_size, view=args.view)
+    return seg, written, outdir
+
+
+def _print(text):
+    """One line (escaped) on stdout; a closed stdout or a broken pipe is not an error."""
+    from .terminal import escape, write_line
+
+    write_line(sys.stdout, escape(text))
+
+
+def _print_block(lines):
+    """Lines on stdout, each escaped on its own."""
+    from .terminal import escape, write_line
+
+    write_line(sys.stdout, "\n".join(escape(line) for line in lines))
 
 
 def _segment_mesh(mesh, params, status):
@@ -524,8 +771,10 @@ def _segment_mesh(mesh, params, status):
 
 
 def _input_stats(mesh, stats):
+    from .output_set import name_fields
+
     out = {
-        "path": mesh.path,
+        **name_fields("path", mesh.path),
         "stored_vertices": mesh.n_stored_vertices,
         "welded": mesh.n_welded,
         "unreferenced_vertices": mesh.n_unreferenced,
@@ -534,6 +783,15 @@ def _input_stats(mesh, stats):
     }
     out.update(stats)
     return out
+
+
+def _start_compile_helper(params, formats=()):
+    from .pipeline import _start_compile_helper as start
+
+    extra = ["reading", "statistics"]
+    if any(f in ("html", "png") for f in formats):
+        extra.append("pictures")
+    start(params["region_angle"], params["trim_angle"], extra=extra)
 
 
 def _stages_that_run(params):
@@ -573,10 +831,11 @@ def _prepare_outdir(outdir):
 
 def _targets(outdir, stem, formats, stages):
     """(path, stage or None) for every file to write, in writing order."""
-    out = [(os.path.join(outdir, f"{stem}.{fmt}"), None) for fmt in formats]
+    suffix = {"simplified": "simplified.ply"}
+    out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
         n = _STAGE_NUMBER_ALL[name]
-        for fmt in ("seg", "ply"):
+        for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
 
@@ -606,15 +865,37 @@ def _check_targets(targets, inputs, force):
         )
 
 
-def _write_all(targets, mesh, seg, stats, status):
-    from .export import write_segmentation
+def _clean_stale(outdir, targets):
+    from .output_set import clean_stale
 
-    written = []
-    for path, stage in targets:
-        status.set(f"writing {path}")
-        write_segmentation(path, mesh.vertices, mesh.faces, seg, stage=stage, mesh_stats=stats)
-        written.append(path)
-    return written
+    clean_stale(outdir, [p for p, _ in targets])
+
+
+def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=None, view=None):
+    """Write `targets` as one set (`meshseg.output_set`): the report last, with its siblings' hashes."""
+    from .export import _suffix, write_segmentation
+    from .output_set import OutputError, OutputSet
+
+    out = OutputSet(outdir)
+    ordered = [t for t in targets if _suffix(t[0]) != ".json"] + [t for t in targets if _suffix(t[0]) == ".json"]
+    try:
+        for path, stage in ordered:
+            status.set(f"writing {path}")
+            suffix = _suffix(path)
+            tmp = out.temporary(path, suffix)
+            extra = {"outputs": out.manifest()} if suffix == ".json" else {}
+            try:
+                write_segmentation(tmp, vertices, faces, seg, stage=stage, mesh_stats=stats,
+                                   png_size=png_size, view=view, **extra)
+            except OutputError:
+                raise
+            except OSError as exc:
+                raise OutputError(path, exc) from None
+        out.commit()
+    except BaseException:
+        out.abort()
+        raise
+    return [p for p, _ in targets]
 
 
 def _summary(label, seg, seconds, written, outdir):
@@ -633,6 +914,62 @@ def _summary(label, seg, seconds, written, outdir):
     )
 
 
+def _cmd_batch(args):
+    from .batching import run_command
+
+    return run_command(args)
+
+
+# ----------------------------------------------------------------------------
+# simplify
+
+
+def _distance(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a distance, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite distance >= 0, got {text}")
+    return value
+
+
+def _cmd_simplify(args):
+    from .export import MESH_SUFFIXES, write_mesh
+    from .io import read_mesh
+    from .simplify import simplify
+
+    out = args.output
+    suffix = os.path.splitext(out)[1].lower()
+    if suffix not in MESH_SUFFIXES:
+        raise CommandError(f"{out}: unsupported output format '{suffix}' (supported: {', '.join(MESH_SUFFIXES)})")
+    status = _Status(_progress_enabled(args))
+    t0 = time.perf_counter()
+    try:
+        status.set(f"reading {args.input}")
+        mesh = read_mesh(args.input)
+        outdir = os.path.dirname(os.path.abspath(out))
+        if not os.path.isdir(outdir):
+            raise CommandError(f"{out}: output directory {outdir} does not exist")
+        _check_targets([(out, None)], [args.input], args.force)
+        seg, _ = _segment_mesh(mesh, _segment_params(args), status)
+        status.set(f"simplifying {seg.n_regions:,} regions")
+        res = simplify(mesh.vertices, mesh.faces, seg, tolerance=args.tolerance)
+        status.set(f"writing {out}")
+        write_mesh(out, res.vertices, res.faces, res.labels)
+    finally:
+        status.close()
+    seconds = time.perf_counter() - t0
+    kept = f", {res.n_untriangulable:,} kept as they were" if res.n_untriangulable else ""
+    _print(
+        f"{args.input}: {res.input_faces:,} -> {res.faces.shape[0]:,} triangles "
+        f"({res.vertices.shape[0]:,} vertices), {res.n_regions:,} regions "
+        f"({int(res.planar.sum()):,} planar{kept}), largest distance {res.max_distance:.3g} "
+        f"(tolerance {res.tolerance:.3g}) in {seconds:.2f} s; wrote {out}"
+    )
+    return 0
+
+
 # ----------------------------------------------------------------------------
 # info
 
@@ -644,7 +981,7 @@ def _cmd_info(args):
     mesh = read_mesh(args.input)
     stats = _input_stats(mesh, mesh_statistics(mesh.vertices, mesh.faces))
     if args.json:
-        print(json.dumps(_json_safe(stats), indent=1))
+        _print_block(json.dumps(_json_safe(stats), indent=1).split("\n"))
         return 0
     s = stats
     yes = lambda b: "yes" if b else "no"  # noqa: E731
@@ -669,7 +1006,7 @@ def _cmd_info(args):
         ("surface area", f"{s['surface_area']:.6g}"),
     ]
     width = max(len(k) for k, _ in rows)
-    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    _print_block(f"{k:<{width}}  {v}" for k, v in rows)
     return 0
 
 
@@ -710,9 +1047,11 @@ def _cmd_demo(args):
             ("featuretype", "featuretype.STL (CAD, MIT)", cad.vertices, cad.faces, cad),
         ]
         targets = {
-            key: _targets(outdir, key, DEFAULT_FORMATS, stages) for key, *_ in models
+            key: _targets(outdir, key, DEMO_FORMATS, stages) for key, *_ in models
         }
+        _clean_stale(outdir, [t for ts in targets.values() for t in ts])
         _check_targets([t for ts in targets.values() for t in ts], [], args.force)
+        _start_compile_helper(params, DEMO_FORMATS)
         rows, written = [], []
         for key, title, vv, ff, mesh in models:
             status.set(f"segmenting {title}: {ff.shape[0]:,} triangles")
@@ -724,23 +1063,24 @@ def _cmd_demo(args):
                 stats = _input_stats(mesh, stats)
             else:
                 stats = {"path": None, "generator": "meshseg.demo.noisy_icosahedron()", **stats}
-            for path, stage in targets[key]:
-                status.set(f"writing {path}")
-                from .export import write_segmentation
-
-                write_segmentation(path, vv, ff, seg, stage=stage, mesh_stats=stats)
-                written.append(path)
+            written += _write_set(outdir, targets[key], vv, ff, seg, stats, status, png_size=DEMO_PNG_SIZE)
             rows.append((title, ff.shape[0], seg, sum(seg.stage_seconds.values())))
     finally:
         status.close()
-    print(_demo_table(rows, demo.PAPER_ICOSAHEDRON_COUNTS))
-    print("(seconds: all three stages; the first run after installing also compiles the kernels, once)")
-    print()
-    print(
+    _print_block([
+        *_demo_table(rows, demo.PAPER_ICOSAHEDRON_COUNTS).split("\n"),
+        "(seconds: all three stages; the first run after installing also compiles the kernels, once)",
+        "",
+    ])
+    _print(
         f"demo: segmented {len(rows)} models in {time.perf_counter() - t0:.2f} s; "
         f"wrote {len(written)} files to {os.path.normpath(outdir)}{os.sep} "
         "(open the .ply files in MeshLab or Blender; *.stageN.ply show each stage)"
     )
+    _print_block([
+        "pictures and viewers (open the .html files in a browser, offline):",
+        *(f"  {path}" for path in written if path.endswith((".html", ".png"))),
+    ])
     return 0
 
 
@@ -794,7 +1134,7 @@ def _cmd_evaluate(args):
             raise CommandError(f"{path}: labels must be >= 0, got {int(lab.min())}")
     scores = evaluate(mesh.vertices, mesh.faces, labels, truths)
     if args.json:
-        print(json.dumps(_json_safe(scores), indent=1))
+        _print_block(json.dumps(_json_safe(scores), indent=1).split("\n"))
         return 0
     rows = [("measure", "value")]
     for key, title in _MEASURES:
@@ -811,6 +1151,8 @@ def _cmd_evaluate(args):
         rows.append((title, f"{scores[key]:.4g}"))
         rows.append(("  of the ground truth", f"{scores[key + '_ground_truth']:.4g} (mean)"))
     width = max(len(r[0]) for r in rows)
-    print(f"{args.labels} against {len(truths)} ground truth(s), {mesh.n_faces:,} triangles")
-    print("\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    _print_block([
+        f"{args.labels} against {len(truths)} ground truth(s), {mesh.n_faces:,} triangles",
+        *(f"{k:<{width}}  {v}" for k, v in rows),
+    ])
     return 0

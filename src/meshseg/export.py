@@ -18,9 +18,19 @@
 ``.npz``         the labels and every stage's labels as arrays (`write_npz`)
 ``.edges.obj``   the region boundary network as polylines (``l`` records)
 ``.edges.ply``   the same as PLY ``edge`` elements (`write_edges`)
+``.simplified``  the planar simplification (`meshseg.simplify`) as a
+``.ply``         coloured PLY (`write_simplified`)
+``.html``        the interactive viewer, one offline page
+                 (`meshseg.html_viewer.write_html`)
+``.png``         a picture: flat-shaded regions and boundary lines, rendered
+                 headlessly (`meshseg.render.write_png`)
 ``.surfaces.csv`` one row per region: its fitted surface kind, fit and
                  parameters (`write_surfaces_csv`, `meshseg.fit_surfaces`)
 ===============  ===========================================================
+
+`write_mesh` writes any triangle mesh with region labels as PLY, OBJ, GLB
+or binary STL (`write_stl`: no colours; the region id in each facet's
+attribute bytes), by suffix.
 
 Every writer builds the file under a temporary name in the target
 directory and then ``os.replace``-s it onto the target, so a reader (or an
@@ -55,11 +65,17 @@ __all__ = [
     "write_glb",
     "write_npz",
     "write_edges",
+    "write_mesh",
+    "write_simplified",
+    "write_stl",
     "write_surfaces_csv",
 ]
 
 #: Suffixes `write_segmentation` understands (longest match wins).
-OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply", ".surfaces.csv")
+OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply",
+                   ".simplified.ply", ".html", ".png", ".surfaces.csv")
+#: Suffixes `write_mesh` understands.
+MESH_SUFFIXES = (".ply", ".obj", ".glb", ".stl")
 
 _GOLDEN = 0.6180339887498949  # 1/phi: consecutive ids get far-apart hues
 # (saturation, value) levels cycled with the id, so ids whose hues are close
@@ -167,7 +183,8 @@ def _suffix(path):
 # dispatch
 
 
-def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None):
+def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None,
+                       png_size=None, view=None, outputs=None):
     """Write a segmentation to `path`, in the format its suffix names.
 
     Parameters
@@ -181,10 +198,19 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     stage : str, optional
         Write the labels after this stage (a key of
         ``segmentation.stage_labels``) instead of the final labels; for
-        ``.seg``, ``.ply``, ``.obj`` and ``.glb`` only.
+        ``.seg``, ``.ply``, ``.obj``, ``.glb`` and ``.png`` only.
     mesh_stats : dict, optional
         Input statistics for the ``.json`` report
-        (`meshseg.stats.mesh_statistics`, plus anything else to record).
+        (`meshseg.stats.mesh_statistics`, plus anything else to record);
+        its ``"path"`` names the input in the ``.html`` page's header.
+    png_size : (int, int), optional
+        Width and height of a ``.png`` (default 1600 x 1200).
+    view : (3,) float, optional
+        Direction from the mesh to the eye for a ``.png`` (default
+        ``(1, 1, 1)``, isometric).
+    outputs : list of dict, optional
+        For the ``.json`` report: the sibling files of the set
+        (`meshseg.output_set.OutputSet.manifest`).
 
     Raises
     ------
@@ -218,11 +244,21 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
             raise ValueError(
                 f"`stage` must be one of {sorted(segmentation.stage_labels)}, got {stage!r}"
             )
-        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply", ".surfaces.csv"):
+        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply", ".simplified.ply", ".html", ".surfaces.csv"):
             raise ValueError(f"`stage` is not supported for {suffix} files")
         labels = segmentation.stage_labels[stage]
         pairs = None
-    if suffix == ".seg":
+    if suffix == ".html":
+        from .html_viewer import title_of, write_html
+
+        title = title_of((mesh_stats or {}).get("path"))
+        write_html(path, vertices, faces, segmentation, title=title)
+    elif suffix == ".png":
+        from .render import write_png
+
+        write_png(path, vertices, faces, labels, size=png_size, view=view,
+                  topology=segmentation.topology, region_pairs=pairs)
+    elif suffix == ".seg":
         write_seg(path, labels)
     elif suffix == ".ply":
         write_ply(path, vertices, faces, labels, region_pairs=pairs)
@@ -231,9 +267,11 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     elif suffix == ".glb":
         write_glb(path, vertices, faces, labels, region_pairs=pairs)
     elif suffix == ".json":
-        write_json(path, segmentation, mesh_stats=mesh_stats)
+        write_json(path, segmentation, mesh_stats=mesh_stats, outputs=outputs)
     elif suffix == ".npz":
         write_npz(path, segmentation)
+    elif suffix == ".simplified.ply":
+        write_simplified(path, vertices, faces, segmentation)
     elif suffix == ".surfaces.csv":
         write_surfaces_csv(path, segmentation.surfaces, segmentation.region_face_counts, segmentation.region_areas)
     else:
@@ -390,6 +428,69 @@ def write_glb(path, vertices, faces, labels, *, region_pairs=None):
         fh.write(data)
 
 
+def write_stl(path, vertices, faces, labels):
+    """Write a binary STL; each facet's 2 attribute bytes hold its region id
+    (modulo 65536). STL has no shared vertices and no colours.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written.
+    """
+    v, f = check_mesh(vertices, faces)
+    lab = check_labels(labels, f.shape[0])
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+    rec = np.empty(f.shape[0], dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["n"] = n
+    rec["v"] = tri
+    rec["a"] = lab % 65536
+    head = f"meshseg {_version()}: attribute = region".encode("ascii")[:80].ljust(80, b" ")
+    with atomic_write(path) as fh:
+        fh.write(head)
+        fh.write(np.uint32(f.shape[0]).tobytes())
+        fh.write(rec.tobytes())
+
+
+def write_mesh(path, vertices, faces, labels, *, region_pairs=None):
+    """Write a mesh with region labels, in the format its suffix names
+    (one of `MESH_SUFFIXES`: `write_ply`, `write_obj`, `write_glb`,
+    `write_stl`).
+
+    Raises
+    ------
+    ValueError
+        If the suffix is not one of `MESH_SUFFIXES`.
+    OSError
+        If the file cannot be written.
+    """
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix == ".ply":
+        write_ply(path, vertices, faces, labels, region_pairs=region_pairs)
+    elif suffix == ".obj":
+        write_obj(path, vertices, faces, labels)
+    elif suffix == ".glb":
+        write_glb(path, vertices, faces, labels, region_pairs=region_pairs)
+    elif suffix == ".stl":
+        write_stl(path, vertices, faces, labels)
+    else:
+        raise ValueError(
+            f"{os.fspath(path)}: unsupported mesh format '{suffix}' (supported: {', '.join(MESH_SUFFIXES)})"
+        )
+
+
+def write_simplified(path, vertices, faces, segmentation, *, tolerance=None):
+    """Write the planar simplification of a segmentation (`meshseg.simplify`)
+    with `write_mesh`; returns the `meshseg.Simplification`."""
+    from .simplify import simplify
+
+    result = simplify(vertices, faces, segmentation, tolerance=tolerance)
+    write_mesh(path, result.vertices, result.faces, result.labels)
+    return result
+
+
 def write_npz(path, segmentation):
     """Write the labels and every stage's labels as a compressed ``.npz``.
 
@@ -427,7 +528,7 @@ def write_edges(path, vertices, network):
         the only edge properties trimesh reads), chain by chain in the
         order of the OBJ groups. A closed chain ends at its first vertex.
     vertices : (n, 3) float
-    network : meshseg.boundary_trimming.BoundaryNetwork
+    network : meshseg.boundary_network.BoundaryNetwork
         For example ``segmentation.boundaries``.
 
     Raises
@@ -480,7 +581,7 @@ def write_edges(path, vertices, network):
         fh.write(rec.tobytes())
 
 
-def write_json(path, segmentation, *, mesh_stats=None):
+def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
     """Write a JSON report of a segmentation (valid JSON: NaN becomes null).
 
     Parameters
@@ -490,6 +591,10 @@ def write_json(path, segmentation, *, mesh_stats=None):
     mesh_stats : dict, optional
         Stored as ``"input"``, for example `meshseg.stats.mesh_statistics`
         plus the file's welding counts.
+    outputs : list of dict, optional
+        Stored as ``"outputs"``: the files written with this report, each
+        ``{"file", "bytes", "sha256"}`` (`meshseg.output_set`), so that a
+        reader can check that the set is complete (`verify_set`).
 
     Notes
     -----
@@ -568,6 +673,8 @@ def write_json(path, segmentation, *, mesh_stats=None):
         "surfaces": {"counts": surf.counts(), "noise": surf.noise, "normal_noise_deg": surf.normal_noise},
         "regions": regions,
     }
+    if outputs is not None:
+        report["outputs"] = list(outputs)
     with atomic_write(path, text=True) as fh:
         # streamed: a value json cannot encode fails midway, after part of
         # the file went out, which the temporary name keeps invisible

@@ -1,0 +1,194 @@
+"""Compiling meshseg's kernels: the on-disk cache, its absence, the first-use notice.
+
+Every kernel is ``numba.njit(cache=True)``: compiled on its first call and
+kept in numba's file cache (``__pycache__`` beside the module, or
+``NUMBA_CACHE_DIR``), so later processes load it in milliseconds.
+
+- **No writable cache location** (``NUMBA_CACHE_DIR`` read-only, a
+  read-only installation): numba refuses ``cache=True`` at decoration
+  time ("cannot cache function ...: no locator available"). `njit` then
+  decorates without the cache and warns once (`MeshsegWarning`): meshseg
+  works, but every process compiles the kernels it uses again.
+- **The first use** of a kernel that is not in the cache logs, once per
+  process, ``compiling kernels on first use (once, about N s)...`` at INFO
+  level on the ``"meshseg"`` logger; the command line shows it on stderr.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import warnings
+
+import numba
+from numba.core import event as _numba_event
+from numba.core import sigutils
+from numba.core import types as _types
+
+__all__ = ["MeshsegWarning", "njit", "COLD_START_SECONDS"]
+
+logger = logging.getLogger("meshseg")
+
+#: The cold ``meshseg demo`` as measured by ``benchmarks/bench_cold_start.py``
+#: (rounded up): what the first-use notice announces.
+COLD_START_SECONDS = 30
+
+_state = {"no_cache_warned": False, "notice": False}
+_lock = threading.Lock()
+
+
+class MeshsegWarning(UserWarning):
+    """A condition meshseg works around but the user should know of."""
+
+
+def njit(*args, **kwargs):
+    """``numba.njit``, falling back to no cache where none can be written."""
+    if args and callable(args[0]) and len(args) == 1:
+        return _decorate(args[0], (), kwargs)
+
+    def wrap(func):
+        return _decorate(func, args, kwargs)
+
+    return wrap
+
+
+def _decorate(func, args, kwargs):
+    try:
+        dispatcher = numba.njit(*args, **kwargs)(func)
+    except RuntimeError as exc:
+        if not kwargs.get("cache") or "no locator available" not in str(exc):
+            raise
+        _warn_no_cache()
+        kwargs = dict(kwargs, cache=False)
+        dispatcher = numba.njit(*args, **kwargs)(func)
+    _compile_once_per_type(dispatcher)
+    if kwargs.get("cache"):
+        _compile_under_lock(dispatcher)
+    return dispatcher
+
+
+_held = {}  # lock path -> depth, in this process (the locks are re-entrant here)
+
+
+def lock_path(dispatcher):
+    """The lock file that serialises compiling `dispatcher` between processes."""
+    cache = dispatcher._cache
+    return os.path.join(cache._cache_path, f"{dispatcher.py_func.__qualname__}.compile-lock")
+
+
+def _compile_under_lock(dispatcher):
+    """One process at a time compiles a kernel; the other then loads it from the cache.
+
+    On the first run, `meshseg._warmup` compiles the later stages in a
+    second process. Compiling a kernel holds an advisory lock
+    (``fcntl.flock``) on a file beside its cache entry, so a process that
+    needs a kernel the other one is compiling waits for it and then loads
+    it instead of compiling it a second time. Kernels call kernels only
+    downwards (no recursion), and a process takes the locks of a caller
+    before its callees', so two processes cannot wait for each other.
+    Where locks are not available the kernel compiles without one.
+    """
+    try:
+        import fcntl
+
+        path = lock_path(dispatcher)
+    except Exception:  # no fcntl, or numba's cache internals moved
+        return
+    original = dispatcher.compile
+
+    def compile(sig):
+        if path in _held or tuple(sigutils.normalize_signature(sig)[0]) in dispatcher.overloads:
+            _held[path] = _held.get(path, 0) + 1
+            try:
+                return original(sig)
+            finally:
+                _release_depth(path)
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            return original(sig)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            except OSError:
+                pass
+            _held[path] = 1
+            try:
+                return original(sig)
+            finally:
+                _held.pop(path, None)
+        finally:
+            os.close(fd)  # releases the lock
+
+    dispatcher.compile = compile
+
+
+def _release_depth(path):
+    depth = _held.get(path, 0) - 1
+    if depth <= 0:
+        _held.pop(path, None)
+    else:
+        _held[path] = depth
+
+
+def _compile_once_per_type(dispatcher):
+    """Calls from other kernels compile one version per argument *type*.
+
+    numba types a constant argument (``f(a, 0)``) as ``Literal[int](0)``
+    and compiles the callee once for it and once more for ``int64``: a
+    third of meshseg's helpers were compiled two to four times. Typing the
+    callee on the plain types (``types.unliteral``) gives one version; the
+    call with a constant converts to it, as a call with a variable does.
+    """
+    original = dispatcher.get_call_template
+
+    def get_call_template(args, kws):
+        return original(
+            tuple(_types.unliteral(a) for a in args),
+            {k: _types.unliteral(v) for k, v in kws.items()},
+        )
+
+    dispatcher.get_call_template = get_call_template
+
+
+def _warn_no_cache():
+    with _lock:
+        if _state["no_cache_warned"]:
+            return
+        _state["no_cache_warned"] = True
+    warnings.warn(
+        "no writable cache location for the compiled kernels (set NUMBA_CACHE_DIR to a "
+        "writable directory): every process compiles them again",
+        MeshsegWarning,
+        stacklevel=4,
+    )
+
+
+def cache_available():
+    """False when `njit` had to decorate without the file cache."""
+    return not _state["no_cache_warned"]
+
+
+class _CompileListener(_numba_event.Listener):
+    """Logs the first compilation of a meshseg kernel in this process."""
+
+    def on_start(self, event):
+        if _state["notice"]:
+            return
+        dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+        if not module.startswith("meshseg"):
+            return
+        with _lock:
+            if _state["notice"]:
+                return
+            _state["notice"] = True
+        logger.info(f"compiling kernels on first use (once, about {COLD_START_SECONDS} s)...")
+
+    def on_end(self, event):
+        pass
+
+
+_numba_event.register("numba:compile", _CompileListener())
