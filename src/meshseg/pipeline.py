@@ -11,6 +11,7 @@ edge-connected.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -148,8 +149,10 @@ class Segmentation:
         from .surfaces import SurfaceMesh, fit_surfaces
 
         ctx = self._context
-        mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
-        return fit_surfaces(ctx.vertices, ctx.faces, self.labels, _mesh=mesh)
+        # in the input's units: the stages saw the mesh scaled by 2**-exponent
+        vertices = np.ldexp(ctx.vertices, ctx.exponent) if ctx.exponent else ctx.vertices
+        mesh = SurfaceMesh(vertices, ctx.faces, ctx.normals, np.ldexp(ctx.areas, 2 * ctx.exponent), ctx.degenerate)
+        return fit_surfaces(vertices, ctx.faces, self.labels, _mesh=mesh)
 
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
@@ -443,6 +446,8 @@ def _merge_surfaces(ctx, labels, tri_angle):
         key = np.where(inside, k + roots, out)
         start = relabel_first_appearance(key)
         out, record = surface_merging(mesh, start, pairs)
+    if ctx.exponent:  # the noise in the input's units
+        record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))
     return out, record
 
 
