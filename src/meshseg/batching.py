@@ -139,9 +139,10 @@ def segment_options(**overrides):
     destinations: ``tri_angle``, ``lsc``, ``region_angle``, ``formats``,
     ``stages``, ...); ``formats`` also takes ``"seg,ply"`` or a list of names.
     """
-    from .cli import _formats, build_parser
+    from .cli import _formats, _resolve_segment_args, build_parser
 
     ns = build_parser().parse_args(["segment", "INPUT"])
+    _resolve_segment_args(ns)  # the defaults as values (not the parser's markers)
     options = {k: v for k, v in vars(ns).items() if k not in _NOT_PARAMETERS}
     for key, value in overrides.items():
         if key not in options:
