@@ -16,6 +16,7 @@ from .batching import batch
 from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
 from .normal_filter import filter_normals
 from .pipeline import STAGES, Segmentation, segment
+from .presets import PRESETS
 from .region_merging import RegionHierarchy
 from .simplify import Simplification, simplify
 from .html_viewer import show
@@ -28,6 +29,7 @@ except PackageNotFoundError:  # running from a source tree without installing
 
 __all__ = [
     "Mesh",
+    "PRESETS",
     "ReadError",
     "RegionHierarchy",
     "STAGES",
