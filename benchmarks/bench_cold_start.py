@@ -5,8 +5,11 @@ Runs ``meshseg demo`` in a fresh Python process with an empty
 demo uses is compiled, and prints the process's wall time, the seconds
 spent compiling (numba's ``numba:compile`` events, which fire only on a
 cache miss) and, per kernel, the number of compiled signatures and the
-seconds spent compiling that kernel itself (its callees' own compiles, which
-run nested inside the caller's, are subtracted). A second run of the same
+seconds spent compiling that kernel itself, in CPU seconds of the demo's process (its
+callees' own compiles, which run nested inside the caller's, are
+subtracted). With a cold cache the demo starts a compile helper process
+(`meshseg._warmup`); its CPU seconds and the entry kernels it compiled are
+printed too (``--no-helper`` runs without it). A second run of the same
 command with the now filled cache is timed as the warm reference.
 
 Run: ``python benchmarks/bench_cold_start.py [--top 30] [--python PATH]``
@@ -34,12 +37,14 @@ stack, rows = [], {}
 
 
 class Listener(event.Listener):
+    # CPU seconds of this process: on a shared machine they depend far less
+    # on the other work than wall seconds do
     def on_start(self, ev):
-        stack.append([time.perf_counter(), 0.0])
+        stack.append([time.process_time(), 0.0])
 
     def on_end(self, ev):
         start, inner = stack.pop()
-        total = time.perf_counter() - start
+        total = time.process_time() - start
         if stack:
             stack[-1][1] += total
         d = ev.data["dispatcher"]
@@ -130,7 +135,7 @@ def main():
     if note:
         print("cold stderr: " + " | ".join(note))
     print()
-    print(f"{'kernel':<64} {'sigs':>4} {'own s':>7}  (own: its compile minus its callees')")
+    print(f"{'kernel':<64} {'sigs':>4} {'own s':>7}  (own: CPU s compiling it, its callees' compiles not counted)")
     order = sorted(rows.items(), key=lambda kv: -kv[1]["self"])
     for name, r in order[: args.top]:
         print(f"{name[len('meshseg.'):] if name.startswith('meshseg.') else name:<64} "
