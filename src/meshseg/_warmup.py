@@ -145,10 +145,13 @@ def start(groups):
     if last is None or _is_cached(_dispatcher(last[1], last[2]), last[3]):
         return None
     cmd = [sys.executable, "-m", "meshseg._warmup", str(os.getpid()), ",".join(sorted(set(groups)))]
+    # the helper imports this very package, wherever it was imported from
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p))
     try:
         proc = subprocess.Popen(
             cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            close_fds=True, start_new_session=True,
+            close_fds=True, start_new_session=True, env=env,
         )
     except OSError:
         return None
