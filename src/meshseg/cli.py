@@ -24,6 +24,9 @@ import warnings
 
 # `meshseg.normal_filter.METHODS`, spelled out so that `--help` does not import numba.
 NORMAL_FILTERS = ("bilateral", "guided")
+# `meshseg._validate.TRIM_ORDER_MAX` and `SMOOTHING_MAX`, spelled out likewise.
+TRIM_ORDER_MAX = 100
+SMOOTHING_MAX = 1000
 
 __all__ = ["main", "run", "build_parser"]
 
@@ -31,6 +34,7 @@ FORMATS = ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply", 
            "surfaces.csv")
 DEFAULT_FORMATS = ("seg", "ply", "json")
 DEMO_FORMATS = DEFAULT_FORMATS + ("html", "png")
+DEMO_PNG_SIZE = (800, 600)
 # "all" is every format of the segmentation itself; the surface table is asked for by name
 _FORMAT_ALIASES = {"edges": ("edges.obj", "edges.ply"), "surfaces": ("surfaces.csv",),
                    "all": tuple(f for f in FORMATS if f != "surfaces.csv")}
@@ -39,7 +43,10 @@ _STAGE_TITLE = {
     "triangle_merging": "triangle merging",
     "region_merging": "region merging",
     "boundary_trimming": "boundary trimming",
+    "surface_merging": "surface merging",
 }
+# the paper's three stages, then surface merging (--surfaces) as stage 4
+_STAGE_NUMBER_ALL = {**_STAGE_NUMBER, "surface_merging": 4}
 
 
 class CommandError(Exception):
@@ -66,16 +73,18 @@ def _angle(text):
     return value
 
 
-def _whole_number(minimum):
-    """An argparse type: a whole number >= `minimum`."""
+def _whole_number(minimum, maximum=None):
+    """An argparse type: a whole number >= `minimum` (and <= `maximum`)."""
+    bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
 
     def parse(text):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected a whole number {bound}, got {text[:40]!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            shown = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} digits)"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {shown}")
         return value
 
     return parse
@@ -246,7 +255,7 @@ def _add_segment_args(p, *, outputs=True):
                        help="directory for the outputs, created if needed (default: .)")
     g = p.add_argument_group("noisy input")
     g.add_argument(
-        "--normal-smoothing", type=_whole_number(0), default=0, metavar="K",
+        "--normal-smoothing", type=_whole_number(0, SMOOTHING_MAX), default=0, metavar="K",
         help="K iterations of normal filtering (--normal-filter) before stage 1, for noisy "
         "meshes; the stages compare the filtered normals (default: 0, the paper's "
         "plain face normals)",
@@ -290,7 +299,7 @@ def _add_segment_args(p, *, outputs=True):
         help="skip stage 3",
     )
     g.add_argument(
-        "--trim-order", type=_whole_number(1), default=3, metavar="N",
+        "--trim-order", type=_whole_number(1, TRIM_ORDER_MAX), default=3, metavar="N",
         help="N: noisy boundary parts are looked for within N mesh edges of a "
         "segment-vertex, N >= 1 (default: 3)",
     )
@@ -321,7 +330,8 @@ def _add_segment_args(p, *, outputs=True):
         g.add_argument(
             "--view", type=_view, default="iso", metavar="VIEW",
             help="direction from the mesh to the eye for the .png pictures: iso, front, back, "
-            "left, right, top, bottom or X,Y,Z (default: iso, i.e. 1,1,1)",
+            "left, right, top, bottom or X,Y,Z, written --view=-1,-1,1 when it starts with a "
+        "minus (default: iso, i.e. 1,1,1)",
         )
     g.add_argument("--force", action="store_true", help="overwrite existing output files")
     g.add_argument("--quiet", action="store_true", help="no progress display on stderr (the summary line stays)")
@@ -700,7 +710,7 @@ def _segment_mesh(mesh, params, status):
     m = mesh.n_faces
 
     def progress(name, sec):
-        title = f"stage {_STAGE_NUMBER[name]} {_STAGE_TITLE[name]}"
+        title = f"stage {_STAGE_NUMBER_ALL[name]} {_STAGE_TITLE[name]}"
         if sec is None:
             status.set(f"{title} on {m:,} triangles")
         else:
@@ -744,6 +754,8 @@ def _stages_that_run(params):
         names.append("region_merging")
     if params["trim_angle"] is not None:
         names.append("boundary_trimming")
+    if params.get("surfaces"):
+        names.append("surface_merging")
     return tuple(names)
 
 
@@ -776,7 +788,7 @@ def _targets(outdir, stem, formats, stages):
     suffix = {"simplified": "simplified.ply"}
     out = [(os.path.join(outdir, f"{stem}.{suffix.get(fmt, fmt)}"), None) for fmt in formats]
     for name in stages:
-        n = _STAGE_NUMBER[name]
+        n = _STAGE_NUMBER_ALL[name]
         for fmt in ("seg", "ply") + (("png",) if "png" in formats else ()):
             out.append((os.path.join(outdir, f"{stem}.stage{n}.{fmt}"), name))
     return out
@@ -842,7 +854,7 @@ def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=No
 
 def _summary(label, seg, seconds, written, outdir):
     counts = ", ".join(
-        f"stage {_STAGE_NUMBER[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
+        f"stage {_STAGE_NUMBER_ALL[k]}: {v:,}" for k, v in seg.stage_region_counts.items()
     )
     names = ", ".join(os.path.basename(p) for p in written)
     where = os.path.normpath(outdir)
@@ -1005,7 +1017,7 @@ def _cmd_demo(args):
                 stats = _input_stats(mesh, stats)
             else:
                 stats = {"path": None, "generator": "meshseg.demo.noisy_icosahedron()", **stats}
-            written += _write_set(outdir, targets[key], vv, ff, seg, stats, status)
+            written += _write_set(outdir, targets[key], vv, ff, seg, stats, status, png_size=DEMO_PNG_SIZE)
             rows.append((title, ff.shape[0], seg, sum(seg.stage_seconds.values())))
     finally:
         status.close()
