@@ -232,12 +232,12 @@ def test_a_250_character_stem_works(capsys, tmp_path):
 
 def test_ctrl_c_inside_a_kernel_is_a_quiet_exit_130(tmp_path):
     src = tmp_path / "sphere.ply"
-    trimesh.creation.icosphere(5).export(src)
+    trimesh.creation.icosphere(6).export(src)
     out = tmp_path / "out"
     master, slave = pty.openpty()  # the progress display says when stage 1 runs
     p = subprocess.Popen(
         [sys.executable, "-m", "meshseg", "segment", os.fspath(src), "-o", os.fspath(out),
-         "--normal-smoothing", "3000"],
+         "--normal-smoothing", "1000"],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=slave,
     )
     os.close(slave)
@@ -246,9 +246,12 @@ def test_ctrl_c_inside_a_kernel_is_a_quiet_exit_130(tmp_path):
     while b"stage 1" not in seen and time.monotonic() < deadline:
         ready, _, _ = select.select([master], [], [], 1.0)
         if ready:
-            seen += os.read(master, 65536)
-    assert b"stage 1" in seen
-    time.sleep(0.5)  # inside the smoothing kernel (3,000 passes over 20,480 faces)
+            try:
+                seen += os.read(master, 65536)
+            except OSError:  # the command ended (EIO on the closed terminal)
+                break
+    assert b"stage 1" in seen, (p.wait(), seen)
+    time.sleep(0.5)  # inside the smoothing kernel (1,000 passes over 81,920 faces)
     p.send_signal(signal.SIGINT)
     stdout, _ = p.communicate(timeout=120)
     try:
