@@ -117,7 +117,8 @@ def test_kill_9_during_force_rewrites_leaves_complete_old_or_new_sets(tmp_path):
     previous = (out / "part.json").read_bytes()
     for i in range(kills):
         pid = rewrite("25" if i % 2 == 0 else "20")  # alternate, so that the new set differs
-        time.sleep(rng.uniform(0.3, 1.05) * full)
+        # mostly within the run; every fourth after it (a complete rewrite)
+        time.sleep(rng.uniform(0.3, 1.05) * full if i % 4 != 3 else 3.0 * full)
         os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)
         journals = [n for n in os.listdir(out) if n.endswith(".commit")]
@@ -134,7 +135,6 @@ def test_kill_9_during_force_rewrites_leaves_complete_old_or_new_sets(tmp_path):
     assert leftovers(out) == []
     assert verify_set(out / "part.json") == []
     assert sum(outcomes.values()) - outcomes["journal"] == kills
-    print(outcomes)
 
 
 def test_stale_temporary_files_of_dead_runs_are_removed(capsys, tmp_path):
