@@ -51,6 +51,13 @@ class _Context:
     exponent: int = 0  # input vertices == ldexp(vertices, exponent); areas scale by 4**exponent
     input_vertices: np.ndarray | None = None
 
+    @property
+    def user_vertices(self) -> np.ndarray:
+        """The vertices in the input's units (what results and outputs are given in)."""
+        if self.input_vertices is not None:
+            return self.input_vertices
+        return np.ldexp(self.vertices, self.exponent) if self.exponent else self.vertices
+
 
 @dataclass(frozen=True, eq=False)
 class Segmentation:
@@ -132,7 +139,7 @@ class Segmentation:
         ctx = self._context
         trim = self.parameters["trim_angle"]
         return boundary_network(
-            ctx.vertices if ctx.input_vertices is None else ctx.input_vertices,
+            ctx.user_vertices,
             ctx.faces,
             self.labels,
             trim_angle=15.0 if trim is None else trim,
@@ -150,7 +157,7 @@ class Segmentation:
 
         ctx = self._context
         # in the input's units: the stages saw the mesh scaled by 2**-exponent
-        vertices = np.ldexp(ctx.vertices, ctx.exponent) if ctx.exponent else ctx.vertices
+        vertices = ctx.user_vertices
         mesh = SurfaceMesh(vertices, ctx.faces, ctx.normals, np.ldexp(ctx.areas, 2 * ctx.exponent), ctx.degenerate)
         return fit_surfaces(vertices, ctx.faces, self.labels, _mesh=mesh)
 
@@ -166,7 +173,7 @@ class Segmentation:
         """
         from .html_viewer import write_html
 
-        write_html(path, self._context.vertices, self._context.faces, self, title=title)
+        write_html(path, self._context.user_vertices, self._context.faces, self, title=title)
 
     def to_png(self, path, *, size=(1600, 1200), view="iso", stage=None) -> None:
         """Write a picture (`meshseg.render`) of the final labels, or of `stage`'s.
@@ -176,14 +183,14 @@ class Segmentation:
         """
         from .export import write_segmentation
 
-        write_segmentation(path, self._context.vertices, self._context.faces, self,
+        write_segmentation(path, self._context.user_vertices, self._context.faces, self,
                            stage=stage, png_size=size, view=view)
 
     def _repr_html_(self) -> str:
         """The viewer embedded in a notebook (an iframe holding the whole page)."""
         from .html_viewer import html_document, iframe_html
 
-        return iframe_html(html_document(self._context.vertices, self._context.faces, self))
+        return iframe_html(html_document(self._context.user_vertices, self._context.faces, self))
 
     def at_region_angle(self, region_angle) -> "Segmentation":
         """The segmentation `segment` would give with another `region_angle`.
