@@ -385,8 +385,11 @@ def local_cluster(n_workers):
         "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     }
     with dask.config.set(config):
+        # no dashboard, and the scheduler's HTTP endpoints on a free port (not 8787,
+        # which another cluster may hold)
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=40)
+                            dashboard_address=":0", scheduler_kwargs={"dashboard": False},
+                            silence_logs=40)
 
 
 class _cluster:

@@ -284,7 +284,13 @@ class _Worker:
         return sum(r.job.peak for r in self.running.values())
 
     def promote(self, now):
-        """The first `nthreads` files handed to this worker are the ones it runs: their clocks start."""
+        """The first `nthreads` files handed to this worker are the ones it runs: their clocks start.
+
+        Not on a worker being restarted: it is still busy with the file that
+        timed out, and the files waiting there go back to the queue.
+        """
+        if self.state == "restarting":
+            return
         for r in list(self.running.values())[: self.nthreads]:
             if r.started is None:
                 r.started = now
