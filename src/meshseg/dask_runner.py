@@ -411,11 +411,11 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
             next_info = now + 0.5
             for address, w in list(workers.items()):
                 cur = info.get(address)
-                if cur is None or cur.get("id", w.id) != w.id or cur.get("status") in ("closing", "closed"):
+                if cur is None or _identity(address, cur) != w.id or cur.get("status") in ("closing", "closed"):
                     lost(w, DIED.format(address))
             for address, cur in info.items():
                 if address not in workers and cur.get("status", "running") == "running":
-                    wid = cur.get("id", address)
+                    wid = _identity(address, cur)
                     if wid in seen_workers:
                         continue
                     seen_workers.add(wid)
@@ -480,6 +480,13 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
     for t in replacing:  # leave the cluster whole
         t.join()
     return {"workers": len({u["worker"] for u in warm_ups}), "warm_ups": warm_ups}
+
+
+def _identity(address, info):
+    """What tells one worker process from its replacement: the scheduler's ``id`` is
+    only the worker's name (a restarted worker keeps it), so the address and the
+    worker's own scratch folder, which every new worker process makes afresh."""
+    return (address, info.get("local_directory"))
 
 
 def _take(queue, w, scan=64):
