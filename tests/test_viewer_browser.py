@@ -79,7 +79,6 @@ class Page:
     def canvas_pixels(self):
         from PIL import Image
 
-        self.page.add_style_tag(content=".ms-panel, .ms-info { display: none !important; }")
         self.js("meshsegViewer.drawn()")
         data = self.page.locator("canvas").screenshot()
         return np.asarray(Image.open(io.BytesIO(data)).convert("RGB")).astype(int)
@@ -121,7 +120,7 @@ def _check_picking(pg, v, f, labels, step=24, min_checked=40):
     Only pixels whose neighbours 3 px away hit the same region are compared
     (float32 in the page against float64 here may differ on an edge).
     """
-    w, h = VIEWPORT["width"], pg.js("document.querySelector('canvas').clientHeight")
+    w, h = pg.js("[document.querySelector('canvas').clientWidth, document.querySelector('canvas').clientHeight]")
     pts = [[x, y] for y in range(step // 2, h, step) for x in range(step // 2, w, step)]
     got = pg.js("pts => pts.map(([x, y]) => [meshsegViewer.regionAt(x, y), meshsegViewer.ray(x, y),"
                 " meshsegViewer.ray(x - 3, y), meshsegViewer.ray(x + 3, y),"
@@ -261,6 +260,11 @@ def test_region_angle_replay_on_the_noisy_icosahedron(browser, tmp_path, icosahe
         lab = seg.stage_labels["region_merging"]
         pairs = region_pairs(lab, seg.topology.face_pairs)
         assert pg.js("meshsegViewer.regionColors()") == region_colors(int(lab.max()) + 1, pairs)[:, :3].tolist()
+        # stage 1's 900 regions step through many candidate colours
+        lab1 = seg.stage_labels["triangle_merging"]
+        pg.js("meshsegViewer.setStage('triangle_merging')")
+        pairs = region_pairs(lab1, seg.topology.face_pairs)
+        assert pg.js("meshsegViewer.regionColors()") == region_colors(int(lab1.max()) + 1, pairs)[:, :3].tolist()
         lab45 = seg.hierarchy.labels_at(45.0)
         pg.js("meshsegViewer.setRegionAngle(45)")
         pairs = region_pairs(lab45, seg.topology.face_pairs)

@@ -9,7 +9,7 @@ See `meshseg.boundary_trimming` for the procedure. Every kernel is jitted
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from meshseg.boundary_network import _cos
 from meshseg.noisy_part_removal import _ball, _touch, _try_remove
