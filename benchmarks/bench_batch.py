@@ -99,12 +99,12 @@ def plain_loop(files, outdir):
     """read_mesh + segment + writers over `files`, as ``meshseg segment`` does each."""
     import argparse as ap
 
-    from meshseg import batching, cli
+    from meshseg import batching, cli, cli_commands
 
     options = batching.segment_options()
     for i, path in enumerate(files):
         ns = ap.Namespace(**options, input=path, outdir=os.path.join(outdir, str(i)), force=True, quiet=True)
-        cli._segment_and_write(ns, cli._Status(False))
+        cli_commands._segment_and_write(ns, cli._Status(False))
 
 
 def files_of(root):

@@ -158,7 +158,7 @@ def segment_options(**overrides):
 
 
 def _parameters(options):
-    from .cli import DEFAULT_FORMATS, _dedupe
+    from .cli_commands import DEFAULT_FORMATS, _dedupe
 
     out = {k: v for k, v in sorted(options.items()) if k not in _NOT_PARAMETERS}
     if "formats" in out:
@@ -223,7 +223,8 @@ def batch(inputs, outdir, *, client=None, workers=None, scheduler=None, timeout=
 
 def _run(inputs, outdir, options, *, client, workers, scheduler, timeout, resume, force, progress):
     from . import __version__
-    from .cli import CommandError, _prepare_outdir, _stem
+    from .cli import CommandError
+    from .cli_commands import _prepare_outdir, _stem
     from .dask_runner import Job, estimate_peak_bytes, file_digest
 
     if timeout is not None and not timeout > 0:

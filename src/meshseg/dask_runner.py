@@ -111,7 +111,7 @@ def run_file(options, path, outdir, force):
     ``triangles``, ``regions``, ``n_regions``, ``written`` (absolute
     paths), ``seconds``, ``compiled`` and ``pid``.
     """
-    from . import cli
+    from . import cli, cli_commands
     from .io import ReadError
 
     t0 = time.perf_counter()
@@ -122,7 +122,7 @@ def run_file(options, path, outdir, force):
     except OSError:
         pass  # read_mesh names the problem below
     try:
-        seg, written, _ = cli._segment_and_write(_namespace(options, path, outdir, force), cli._Status(False))
+        seg, written, _ = cli_commands._segment_and_write(_namespace(options, path, outdir, force), cli._Status(False))
         out.update(
             status="ok", error=None, triangles=int(seg.n_faces),
             regions={k: int(v) for k, v in seg.stage_region_counts.items()},
@@ -184,7 +184,7 @@ def warm_up(options):
     every file would fail stops before it starts. Returns ``{pid,
     compiled, seconds, memory_limit}``.
     """
-    from . import cli
+    from . import cli, cli_commands
 
     t0 = time.perf_counter()
     before = _compile_count()
@@ -195,7 +195,7 @@ def warm_up(options):
             return _warm_info(before, t0)
         path = os.path.join(tmp, "warm_up.off")
         _write_off(path, *warm_up_mesh())
-        cli._segment_and_write(_namespace(options, path, os.path.join(tmp, "out"), True), cli._Status(False))
+        cli_commands._segment_and_write(_namespace(options, path, os.path.join(tmp, "out"), True), cli._Status(False))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     _WARMED.add(key)
