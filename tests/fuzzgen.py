@@ -329,8 +329,16 @@ def run_case(case, rng):
     if case["kind"] == "cli":
         from meshseg.cli import main
 
+        import contextlib
+        import io
+
         out = tempfile.mkdtemp(prefix="fuzzcli")
-        code = main(["segment", case["path"], "-o", out, *case.get("args", [])])
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            code = main(["segment", case["path"], "-o", out, *case.get("args", [])])
+        text = err.getvalue()
+        if "internal error" in text or "Traceback" in text:
+            return "undocumented", f"exit {code}: {text.strip()[-200:]}"
         return ("ok" if code == 0 else "documented" if code in (1, 2) else "undocumented"), f"exit {code}"
     r = random.Random(case["seed"])
     v, f, kw = array_case(r)

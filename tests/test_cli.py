@@ -197,7 +197,7 @@ def test_garbage_text_and_unsupported_suffix(capsys, tmp_path):
         (["--region-angle", "0"], "argument --region-angle: must be in (0, 180) degrees"),
         (["--trim-angle", "nan"], "argument --trim-angle: must be in (0, 180) degrees"),
         (["--tri-angle", "wide"], "expected an angle in degrees, got 'wide'"),
-        (["--trim-order", "0"], "argument --trim-order: must be >= 1, got 0"),
+        (["--trim-order", "0"], "argument --trim-order: must be in [1, 100], got 0"),
         (["--format", "seg,stl"], "unknown format 'stl'"),
         (["--region-angle", "20", "--no-region-merging"], "not allowed with argument"),
         (["--no-trimming", "--trim-angle", "12"], "not allowed with argument"),

@@ -25,7 +25,7 @@ import numpy as np
 
 __all__ = [
     "check_mesh", "check_angle", "check_int", "check_real", "check_bool", "check_labels",
-    "check_progress", "index_pairs", "canonical", "TRIM_ORDER_MAX", "SMOOTHING_MAX",
+    "check_progress", "real_number", "index_pairs", "canonical", "TRIM_ORDER_MAX", "SMOOTHING_MAX",
 ]
 
 #: The largest `trim_order` (N): noisy boundary parts within 100 mesh edges
@@ -148,9 +148,10 @@ def _real(value, name, what):
         a = float(value)
     except (OverflowError, ValueError):  # an int beyond float range
         raise ValueError(f"`{name}` is out of range, got {_short(value)}") from None
-    if math.isnan(a):
-        raise ValueError(f"`{name}` must be a number, got NaN")
     return a
+
+
+real_number = _real
 
 
 def _short(value):

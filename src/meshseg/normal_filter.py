@@ -81,7 +81,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._validate import SMOOTHING_MAX, check_angle, check_bool, check_int, check_mesh, check_real
+from ._validate import SMOOTHING_MAX, check_angle, check_bool, check_int, check_mesh, real_number
 from .adjacency import build_topology
 from .geometry import face_geometry, normalise_scale
 
@@ -212,8 +212,8 @@ def check_filter_parameters(iterations, sigma_r, sigma_s, neighborhood, method="
     iterations = check_int(iterations, "iterations", 0, SMOOTHING_MAX)
     sigma_r = check_angle(sigma_r, "sigma_r")
     if sigma_s is not None:
-        value = check_real(sigma_s, "sigma_s", "a real length or None")
-        if not value > 0.0:
+        value = real_number(sigma_s, "sigma_s", "a real length or None")
+        if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"`sigma_s` must be a finite length > 0, got {sigma_s!r}")
         sigma_s = value
     if neighborhood is None:
