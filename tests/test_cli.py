@@ -97,10 +97,11 @@ def test_segment_every_format_and_stage(capsys, tmp_path, part_seg):
     code, out, err = run(capsys, "segment", PART, "-o", tmp_path, "--format", "all", "--stages")
     assert code == 0, err
     names = set(os.listdir(tmp_path))
-    expected = {f"featuretype.{s}" for s in ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply")}
-    expected |= {f"featuretype.stage{n}.{s}" for n in (1, 2, 3) for s in ("seg", "ply")}
+    expected = {f"featuretype.{s}" for s in ("seg", "ply", "json", "obj", "glb", "npz", "edges.obj", "edges.ply",
+                                             "simplified.ply", "html", "png")}
+    expected |= {f"featuretype.stage{n}.{s}" for n in (1, 2, 3) for s in ("seg", "ply", "png")}
     assert names == expected
-    assert "wrote 14 files" in out
+    assert "wrote 20 files" in out
     for n, name in enumerate(seg.stage_labels, start=1):
         lab = [int(x) for x in (tmp_path / f"featuretype.stage{n}.seg").read_text().split()]
         assert lab == seg.stage_labels[name].tolist()
@@ -279,6 +280,10 @@ def test_demo_segments_the_icosahedron_and_the_bundled_part(capsys, tmp_path):
     names = set(os.listdir(out_dir))
     for stem in ("icosahedron_x10", "featuretype"):
         assert {f"{stem}.seg", f"{stem}.ply", f"{stem}.json", f"{stem}.stage1.ply"} <= names
+        pictures = {f"{stem}.html", f"{stem}.png"} | {f"{stem}.stage{n}.png" for n in (1, 2, 3)}
+        assert pictures <= names
+        for name in pictures:
+            assert f"  {out_dir / name}\n" in out
     ico = trimesh.load(out_dir / "icosahedron_x10.ply", process=False)
     assert ico.faces.shape == (5120, 3)
     rep = json.loads((out_dir / "icosahedron_x10.json").read_text())

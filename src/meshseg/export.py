@@ -18,7 +18,19 @@
 ``.npz``         the labels and every stage's labels as arrays (`write_npz`)
 ``.edges.obj``   the region boundary network as polylines (``l`` records)
 ``.edges.ply``   the same as PLY ``edge`` elements (`write_edges`)
+``.simplified``  the planar simplification (`meshseg.simplify`) as a
+``.ply``         coloured PLY (`write_simplified`)
+``.html``        the interactive viewer, one offline page
+                 (`meshseg.html_viewer.write_html`)
+``.png``         a picture: flat-shaded regions and boundary lines, rendered
+                 headlessly (`meshseg.render.write_png`)
+``.surfaces.csv`` one row per region: its fitted surface kind, fit and
+                 parameters (`write_surfaces_csv`, `meshseg.fit_surfaces`)
 ===============  ===========================================================
+
+`write_mesh` writes any triangle mesh with region labels as PLY, OBJ, GLB
+or binary STL (`write_stl`: no colours; the region id in each facet's
+attribute bytes), by suffix.
 
 Every writer builds the file under a temporary name in the target
 directory and then ``os.replace``-s it onto the target, so a reader (or an
@@ -53,10 +65,17 @@ __all__ = [
     "write_glb",
     "write_npz",
     "write_edges",
+    "write_mesh",
+    "write_simplified",
+    "write_stl",
+    "write_surfaces_csv",
 ]
 
 #: Suffixes `write_segmentation` understands (longest match wins).
-OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply")
+OUTPUT_SUFFIXES = (".seg", ".ply", ".json", ".obj", ".glb", ".npz", ".edges.obj", ".edges.ply",
+                   ".simplified.ply", ".html", ".png", ".surfaces.csv")
+#: Suffixes `write_mesh` understands.
+MESH_SUFFIXES = (".ply", ".obj", ".glb", ".stl")
 
 _GOLDEN = 0.6180339887498949  # 1/phi: consecutive ids get far-apart hues
 # (saturation, value) levels cycled with the id, so ids whose hues are close
@@ -164,7 +183,8 @@ def _suffix(path):
 # dispatch
 
 
-def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None):
+def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None,
+                       png_size=None, view=None, outputs=None):
     """Write a segmentation to `path`, in the format its suffix names.
 
     Parameters
@@ -178,10 +198,19 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     stage : str, optional
         Write the labels after this stage (a key of
         ``segmentation.stage_labels``) instead of the final labels; for
-        ``.seg``, ``.ply``, ``.obj`` and ``.glb`` only.
+        ``.seg``, ``.ply``, ``.obj``, ``.glb`` and ``.png`` only.
     mesh_stats : dict, optional
         Input statistics for the ``.json`` report
-        (`meshseg.stats.mesh_statistics`, plus anything else to record).
+        (`meshseg.stats.mesh_statistics`, plus anything else to record);
+        its ``"path"`` names the input in the ``.html`` page's header.
+    png_size : (int, int), optional
+        Width and height of a ``.png`` (default 1600 x 1200).
+    view : (3,) float, optional
+        Direction from the mesh to the eye for a ``.png`` (default
+        ``(1, 1, 1)``, isometric).
+    outputs : list of dict, optional
+        For the ``.json`` report: the sibling files of the set
+        (`meshseg.output_set.OutputSet.manifest`).
 
     Raises
     ------
@@ -215,11 +244,21 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
             raise ValueError(
                 f"`stage` must be one of {sorted(segmentation.stage_labels)}, got {stage!r}"
             )
-        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply"):
+        if suffix in (".json", ".npz", ".edges.obj", ".edges.ply", ".simplified.ply", ".html", ".surfaces.csv"):
             raise ValueError(f"`stage` is not supported for {suffix} files")
         labels = segmentation.stage_labels[stage]
         pairs = None
-    if suffix == ".seg":
+    if suffix == ".html":
+        from .html_viewer import title_of, write_html
+
+        title = title_of((mesh_stats or {}).get("path"))
+        write_html(path, vertices, faces, segmentation, title=title)
+    elif suffix == ".png":
+        from .render import write_png
+
+        write_png(path, vertices, faces, labels, size=png_size, view=view,
+                  topology=segmentation.topology, region_pairs=pairs)
+    elif suffix == ".seg":
         write_seg(path, labels)
     elif suffix == ".ply":
         write_ply(path, vertices, faces, labels, region_pairs=pairs)
@@ -228,9 +267,13 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     elif suffix == ".glb":
         write_glb(path, vertices, faces, labels, region_pairs=pairs)
     elif suffix == ".json":
-        write_json(path, segmentation, mesh_stats=mesh_stats)
+        write_json(path, segmentation, mesh_stats=mesh_stats, outputs=outputs)
     elif suffix == ".npz":
         write_npz(path, segmentation)
+    elif suffix == ".simplified.ply":
+        write_simplified(path, vertices, faces, segmentation)
+    elif suffix == ".surfaces.csv":
+        write_surfaces_csv(path, segmentation.surfaces, segmentation.region_face_counts, segmentation.region_areas)
     else:
         write_edges(path, vertices, segmentation.boundaries)
 
@@ -385,6 +428,69 @@ def write_glb(path, vertices, faces, labels, *, region_pairs=None):
         fh.write(data)
 
 
+def write_stl(path, vertices, faces, labels):
+    """Write a binary STL; each facet's 2 attribute bytes hold its region id
+    (modulo 65536). STL has no shared vertices and no colours.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written.
+    """
+    v, f = check_mesh(vertices, faces)
+    lab = check_labels(labels, f.shape[0])
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+    rec = np.empty(f.shape[0], dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["n"] = n
+    rec["v"] = tri
+    rec["a"] = lab % 65536
+    head = f"meshseg {_version()}: attribute = region".encode("ascii")[:80].ljust(80, b" ")
+    with atomic_write(path) as fh:
+        fh.write(head)
+        fh.write(np.uint32(f.shape[0]).tobytes())
+        fh.write(rec.tobytes())
+
+
+def write_mesh(path, vertices, faces, labels, *, region_pairs=None):
+    """Write a mesh with region labels, in the format its suffix names
+    (one of `MESH_SUFFIXES`: `write_ply`, `write_obj`, `write_glb`,
+    `write_stl`).
+
+    Raises
+    ------
+    ValueError
+        If the suffix is not one of `MESH_SUFFIXES`.
+    OSError
+        If the file cannot be written.
+    """
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix == ".ply":
+        write_ply(path, vertices, faces, labels, region_pairs=region_pairs)
+    elif suffix == ".obj":
+        write_obj(path, vertices, faces, labels)
+    elif suffix == ".glb":
+        write_glb(path, vertices, faces, labels, region_pairs=region_pairs)
+    elif suffix == ".stl":
+        write_stl(path, vertices, faces, labels)
+    else:
+        raise ValueError(
+            f"{os.fspath(path)}: unsupported mesh format '{suffix}' (supported: {', '.join(MESH_SUFFIXES)})"
+        )
+
+
+def write_simplified(path, vertices, faces, segmentation, *, tolerance=None):
+    """Write the planar simplification of a segmentation (`meshseg.simplify`)
+    with `write_mesh`; returns the `meshseg.Simplification`."""
+    from .simplify import simplify
+
+    result = simplify(vertices, faces, segmentation, tolerance=tolerance)
+    write_mesh(path, result.vertices, result.faces, result.labels)
+    return result
+
+
 def write_npz(path, segmentation):
     """Write the labels and every stage's labels as a compressed ``.npz``.
 
@@ -422,7 +528,7 @@ def write_edges(path, vertices, network):
         the only edge properties trimesh reads), chain by chain in the
         order of the OBJ groups. A closed chain ends at its first vertex.
     vertices : (n, 3) float
-    network : meshseg.boundary_trimming.BoundaryNetwork
+    network : meshseg.boundary_network.BoundaryNetwork
         For example ``segmentation.boundaries``.
 
     Raises
@@ -475,7 +581,7 @@ def write_edges(path, vertices, network):
         fh.write(rec.tobytes())
 
 
-def write_json(path, segmentation, *, mesh_stats=None):
+def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
     """Write a JSON report of a segmentation (valid JSON: NaN becomes null).
 
     Parameters
@@ -485,6 +591,10 @@ def write_json(path, segmentation, *, mesh_stats=None):
     mesh_stats : dict, optional
         Stored as ``"input"``, for example `meshseg.stats.mesh_statistics`
         plus the file's welding counts.
+    outputs : list of dict, optional
+        Stored as ``"outputs"``: the files written with this report, each
+        ``{"file", "bytes", "sha256"}`` (`meshseg.output_set`), so that a
+        reader can check that the set is complete (`verify_set`).
 
     Notes
     -----
@@ -494,8 +604,12 @@ def write_json(path, segmentation, *, mesh_stats=None):
     region ``id``, ``faces``, ``area``, ``normal`` (unit, null where the
     region has none), ``max_deviation_deg`` (null likewise), ``color``
     (RGBA as in the ``.ply``), ``neighbours`` (ascending),
-    ``boundary_lengths`` (shared length with each neighbour) and
-    ``border_length`` (along the mesh border).
+    ``boundary_lengths`` (shared length with each neighbour),
+    ``border_length`` (along the mesh border) and ``surface`` (the fitted
+    surface, `meshseg.fit_surfaces`: ``kind``, ``rms_distance``,
+    ``max_distance``, their ``_rel`` forms, ``rms_angle_deg`` and
+    ``parameters``); and ``surfaces``: the counts per kind and the
+    measured ``noise`` and ``normal_noise_deg`` the kinds were chosen by.
 
     Raises
     ------
@@ -519,6 +633,8 @@ def write_json(path, segmentation, *, mesh_stats=None):
     regions = []
     normals = seg.region_normals.tolist()
     has_normal = np.linalg.norm(seg.region_normals, axis=1) > 0
+    surf = seg.surfaces
+    records = surf.records()
     for r in range(k):
         order = np.argsort(nbrs[r], kind="stable").tolist()
         regions.append(
@@ -532,6 +648,15 @@ def write_json(path, segmentation, *, mesh_stats=None):
                 "neighbours": [nbrs[r][i] for i in order],
                 "boundary_lengths": [nlen[r][i] for i in order],
                 "border_length": float(border[r]) if r < border.size else 0.0,
+                "surface": {
+                    "kind": records[r]["kind"],
+                    "rms_distance": records[r]["rms_distance"],
+                    "max_distance": records[r]["max_distance"],
+                    "rms_distance_rel": records[r]["rms_distance_rel"],
+                    "max_distance_rel": records[r]["max_distance_rel"],
+                    "rms_angle_deg": records[r]["rms_angle"],
+                    "parameters": records[r]["parameters"],
+                },
             }
         )
     report = {
@@ -545,13 +670,69 @@ def write_json(path, segmentation, *, mesh_stats=None):
         "n_regions": int(k),
         "n_faces": int(seg.labels.shape[0]),
         "seconds": float(sum(seg.stage_seconds.values())),
+        "surfaces": {"counts": surf.counts(), "noise": surf.noise, "normal_noise_deg": surf.normal_noise},
         "regions": regions,
     }
+    if outputs is not None:
+        report["outputs"] = list(outputs)
     with atomic_write(path, text=True) as fh:
         # streamed: a value json cannot encode fails midway, after part of
         # the file went out, which the temporary name keeps invisible
         json.dump(_plain(report), fh, indent=1, allow_nan=False)
         fh.write("\n")
+
+
+SURFACE_COLUMNS = (
+    "region", "kind", "faces", "area", "rms_distance", "max_distance", "rms_distance_rel",
+    "max_distance_rel", "rms_angle_deg", "normal_x", "normal_y", "normal_z", "offset",
+    "axis_x", "axis_y", "axis_z", "point_x", "point_y", "point_z", "radius", "apex_x", "apex_y",
+    "apex_z", "half_angle_deg", "center_x", "center_y", "center_z", "major_radius", "minor_radius",
+    "closest",
+)
+
+
+def write_surfaces_csv(path, surfaces, face_counts=None, areas=None):
+    """Write one CSV row per region of a `meshseg.surfaces.Surfaces`, atomically.
+
+    Columns are `SURFACE_COLUMNS`: the region id, its kind, face count and
+    area (empty when not given), the fit (distances in mesh units and
+    relative to the bounding-box diagonal, RMS normal angle in degrees) and
+    the parameters of its kind (empty cells for the others; a freeform
+    region gives its closest primitive's, named in ``closest``). Numbers
+    are written with 17 significant digits (exact round trip).
+    """
+    rows = [",".join(SURFACE_COLUMNS)]
+    for rec in surfaces.records():
+        par = rec["parameters"]
+        cell = {c: "" for c in SURFACE_COLUMNS}
+        r = rec["region"]
+        cell["region"] = str(r)
+        cell["kind"] = rec["kind"]
+        if face_counts is not None:
+            cell["faces"] = str(int(face_counts[r]))
+        if areas is not None:
+            cell["area"] = _num(areas[r])
+        for key in ("rms_distance", "max_distance", "rms_distance_rel", "max_distance_rel"):
+            cell[key] = _num(rec[key])
+        cell["rms_angle_deg"] = _num(rec["rms_angle"])
+        for key, val in par.items():
+            if key == "closest":
+                cell["closest"] = str(val)
+            elif key == "half_angle":
+                cell["half_angle_deg"] = _num(math.degrees(val))
+            elif isinstance(val, list):
+                for axis, x in zip("xyz", val):
+                    cell[f"{key}_{axis}"] = _num(x)
+            else:
+                cell[key] = _num(val)
+        rows.append(",".join(cell[c] for c in SURFACE_COLUMNS))
+    with atomic_write(path, text=True) as fh:
+        fh.write("\n".join(rows) + "\n")
+
+
+def _num(x):
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ""
 
 
 def _plain(x):

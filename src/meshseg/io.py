@@ -64,7 +64,7 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import canonical, check_real
 from .geometry import bounding_box

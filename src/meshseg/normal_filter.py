@@ -79,7 +79,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import SMOOTHING_MAX, check_angle, check_bool, check_int, check_mesh, real_number
 from .adjacency import build_topology

@@ -19,7 +19,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from ._validate import (SMOOTHING_MAX, TRIM_ORDER_MAX, check_angle, check_bool, check_int, check_mesh,
                         canonical, check_progress)
@@ -84,6 +84,9 @@ class Segmentation:
         The arguments `segment` ran with.
     hierarchy : RegionHierarchy or None
         Stage 2's recorded merge sequence (None when stage 2 was skipped).
+    surface_merges : SurfaceMerges or None
+        Surface merging's recorded merge sequence (``surfaces=True``; see
+        `meshseg.surface_merging`), else None.
     """
 
     labels: np.ndarray
@@ -99,6 +102,7 @@ class Segmentation:
     parameters: Mapping[str, object]
     hierarchy: RegionHierarchy | None
     _context: _Context = field(repr=False)
+    surface_merges: object = None
 
     def __repr__(self) -> str:
         counts = ", ".join(f"{k}={v}" for k, v in self.stage_region_counts.items())
@@ -117,12 +121,12 @@ class Segmentation:
     def boundaries(self):
         """The region boundary network of the final labels.
 
-        See `meshseg.boundary_trimming.BoundaryNetwork`: the chains of mesh
+        See `meshseg.boundary_network.BoundaryNetwork`: the chains of mesh
         vertices between each pair of adjacent regions, their
         segment-vertices, the junction vertices and the region adjacency
         graph with shared boundary lengths. Computed on first access.
         """
-        from .boundary_trimming import boundary_network
+        from .boundary_network import boundary_network
 
         ctx = self._context
         trim = self.parameters["trim_angle"]
@@ -134,9 +138,49 @@ class Segmentation:
             topology=ctx.topology,
         )
 
+    @cached_property
+    def surfaces(self):
+        """The primitive surface of every final region (`meshseg.fit_surfaces`).
+
+        A `meshseg.surfaces.Surfaces`: kind, parameters and fit of each
+        region. Computed on first access.
+        """
+        from .surfaces import SurfaceMesh, fit_surfaces
+
+        ctx = self._context
+        mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+        return fit_surfaces(ctx.vertices, ctx.faces, self.labels, _mesh=mesh)
+
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
         return np.flatnonzero(self.labels == region)
+
+    def to_html(self, path, *, title=None) -> None:
+        """Write the interactive viewer page (`meshseg.html_viewer`) to `path`.
+
+        One file that opens offline in a browser: every stage, the
+        region-angle slider, boundary lines, junctions, region details.
+        """
+        from .html_viewer import write_html
+
+        write_html(path, self._context.vertices, self._context.faces, self, title=title)
+
+    def to_png(self, path, *, size=(1600, 1200), view="iso", stage=None) -> None:
+        """Write a picture (`meshseg.render`) of the final labels, or of `stage`'s.
+
+        `size` is ``(width, height)`` or ``"WxH"``; `view` a direction from
+        the mesh to the eye (a name of `meshseg.render.VIEWS` or 3 numbers).
+        """
+        from .export import write_segmentation
+
+        write_segmentation(path, self._context.vertices, self._context.faces, self,
+                           stage=stage, png_size=size, view=view)
+
+    def _repr_html_(self) -> str:
+        """The viewer embedded in a notebook (an iframe holding the whole page)."""
+        from .html_viewer import html_document, iframe_html
+
+        return iframe_html(html_document(self._context.vertices, self._context.faces, self))
 
     def at_region_angle(self, region_angle) -> "Segmentation":
         """The segmentation `segment` would give with another `region_angle`.
@@ -166,7 +210,13 @@ class Segmentation:
             labels = _trim(self._context, labels, params["trim_angle"], params["trim_order"])
             stage_labels["boundary_trimming"] = labels
             seconds["boundary_trimming"] = time.perf_counter() - t0
-        return _build(self._context, labels, stage_labels, seconds, params, self.hierarchy)
+        merges = None
+        if params.get("surfaces"):
+            t0 = time.perf_counter()
+            labels, merges = _merge_surfaces(self._context, labels)
+            stage_labels["surface_merging"] = labels
+            seconds["surface_merging"] = time.perf_counter() - t0
+        return _build(self._context, labels, stage_labels, seconds, params, self.hierarchy, merges)
 
 
 def segment(
@@ -181,6 +231,7 @@ def segment(
     unoriented=False,
     normal_smoothing=0,
     normal_filter="bilateral",
+    surfaces=False,
     progress=None,
 ):
     """Segment a triangle mesh into regions of similar surface normal.
@@ -226,6 +277,14 @@ def segment(
         45-degree chamfers under stronger noise but merges faint creases and
         thin faces (the README's sharp-noisy-CAD setting uses it). Anything
         but the default needs `normal_smoothing` >= 1.
+    surfaces : bool
+        Run surface merging after the paper's stages (`meshseg.surface_merging`):
+        adjacent regions merge, best fit first, while one primitive surface
+        (plane, cylinder, cone, sphere, torus) fits their union within the
+        tolerance derived from the mesh's measured noise
+        (`meshseg.fit_surfaces`). Recorded in `Segmentation.surface_merges`
+        and ``stage_labels["surface_merging"]``. Off by default (the paper);
+        `meshseg.PRESETS["cad"]` turns it on.
     progress : callable, optional
         Called as ``progress(stage, None)`` when a stage starts and
         ``progress(stage, seconds)`` when it ends, `stage` being one of
@@ -278,6 +337,7 @@ def segment(
     unoriented = check_bool(unoriented, "unoriented")
     normal_smoothing = check_int(normal_smoothing, "normal_smoothing", 0, SMOOTHING_MAX)
     normal_filter = check_method(normal_filter, "normal_filter")
+    surfaces = check_bool(surfaces, "surfaces")
     if normal_filter != "bilateral" and normal_smoothing == 0:
         raise ValueError(f"`normal_filter={normal_filter!r}` filters nothing with `normal_smoothing=0`; "
                          "give `normal_smoothing` >= 1")
@@ -290,9 +350,11 @@ def segment(
         "unoriented": unoriented,
         "normal_smoothing": normal_smoothing,
         "normal_filter": normal_filter,
+        "surfaces": surfaces,
     }
     progress = check_progress(progress)
     report = progress if progress is not None else _silent
+    _start_compile_helper(region_angle, trim_angle)
     stage_labels = {}
     seconds = {}
 
@@ -334,11 +396,43 @@ def segment(
         seconds["boundary_trimming"] = time.perf_counter() - t0
         report("boundary_trimming", seconds["boundary_trimming"])
 
-    return _build(ctx, labels, stage_labels, seconds, params, hierarchy)
+    merges = None
+    if surfaces:
+        report("surface_merging", None)
+        t0 = time.perf_counter()
+        labels, merges = _merge_surfaces(ctx, labels)
+        stage_labels["surface_merging"] = labels
+        seconds["surface_merging"] = time.perf_counter() - t0
+        report("surface_merging", seconds["surface_merging"])
+
+    return _build(ctx, labels, stage_labels, seconds, params, hierarchy, merges)
+
+
+def _merge_surfaces(ctx, labels):
+    from .surface_merging import surface_merging
+    from .surfaces import SurfaceMesh, measure_noise
+
+    mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    measure_noise(mesh, labels)
+    out, record = surface_merging(mesh, labels, ctx.topology.face_pairs)
+    return out, record
 
 
 def _silent(stage, seconds):
     return None
+
+
+def _start_compile_helper(region_angle, trim_angle, extra=()):
+    """With a cold kernel cache, compile the later stages in a second process (`meshseg._warmup`)."""
+    from ._warmup import start
+
+    groups = {"common", "triangle_merging", *extra}
+    if region_angle is not None:
+        groups.add("region_merging")
+    if trim_angle is not None:
+        groups.add("boundary_trimming")
+    start(groups)
 
 
 def _trim(ctx, labels, trim_angle, trim_order):
@@ -357,7 +451,7 @@ def _trim(ctx, labels, trim_angle, trim_order):
     return relabel_first_appearance(out)
 
 
-def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
+def _build(ctx, labels, stage_labels, seconds, params, hierarchy, surface_merges=None):
     # Every array the result exposes is its own copy: editing one (they are
     # writeable) must not change another or what `at_region_angle` replays.
     labels = np.array(labels, dtype=np.int64)
@@ -382,6 +476,7 @@ def _build(ctx, labels, stage_labels, seconds, params, hierarchy):
         parameters=MappingProxyType(dict(params)),
         hierarchy=hierarchy,
         _context=ctx,
+        surface_merges=surface_merges,
     )
 
 
