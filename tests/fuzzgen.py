@@ -298,7 +298,8 @@ def _check_equivalent(kind, v, f, seg, rng):
     top = np.frexp(np.abs(v).max())[1] if v.size and np.abs(v).max() > 0 else 0
     smallest = np.abs(v[v != 0]).min() if (v != 0).any() else 1.0
     low = -1000 - int(np.frexp(smallest)[1])  # keep every coordinate normal
-    scaled = segment(np.ldexp(v, rng.randrange(max(-900, low), min(900, 1020 - top) + 1)), f, **_params(seg))
+    lo, hi = max(-900, low), min(900, 1020 - top)
+    scaled = segment(np.ldexp(v, rng.randrange(lo, hi + 1) if lo <= hi else 0), f, **_params(seg))
     return np.array_equal(scaled.labels, seg.labels)
 
 
@@ -368,6 +369,10 @@ def worker(memory_mb, seconds):
     v, f = seed_meshes()[1]
     meshseg.segment(v, f, normal_smoothing=1)
     meshseg.segment(v, f, unoriented=True, lsc=False)
+    # Degenerate faces, some and all (their kernels are compiled only then).
+    meshseg.segment(np.vstack([v, v[:1]]), np.vstack([f, [[0, 0, 1], [0, 1, len(v)]]]))
+    meshseg.segment(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0.0]]), np.array([[0, 1, 2], [0, 2, 1]]))
+    meshseg.segment(v, f, normal_smoothing=1, normal_filter="guided")
     from meshseg.cli import main
 
     folder = tempfile.mkdtemp(prefix="fuzzwarm")
