@@ -159,7 +159,7 @@ def test_a_crease_survives_and_noise_goes():
 @pytest.mark.parametrize(
     "kw, exc, message",
     [
-        (dict(iterations=-1), ValueError, "`iterations` must be in \\[0, 1000\\], got -1"),
+        (dict(iterations=-1), ValueError, "`iterations` must be in \\[0, 10000\\], got -1"),
         (dict(iterations=2.0), TypeError, "`iterations` must be an integer"),
         (dict(iterations=True), TypeError, "`iterations` must be an integer"),
         (dict(sigma_r=0.0), ValueError, "`sigma_r` must be in \\(0, 180\\) degrees"),
@@ -194,7 +194,7 @@ def test_bad_meshes_name_the_argument():
 
 def test_segment_rejects_bad_normal_smoothing():
     v, f = as_arrays_cube()
-    with pytest.raises(ValueError, match=r"`normal_smoothing` must be in \[0, 1000\], got -1"):
+    with pytest.raises(ValueError, match=r"`normal_smoothing` must be in \[0, 10000\], got -1"):
         meshseg.segment(v, f, normal_smoothing=-1)
     with pytest.raises(TypeError, match="`normal_smoothing` must be an integer"):
         meshseg.segment(v, f, normal_smoothing=1.5)
@@ -289,7 +289,7 @@ def test_cli_normal_smoothing_reaches_segment(capsys, tmp_path):
     assert not (tmp_path / "h").exists()
     code = main(["segment", str(part), "-o", str(tmp_path / "b"), "--normal-smoothing", "-1"])
     _, err = capsys.readouterr()
-    assert code == 2 and "argument --normal-smoothing: must be in [0, 1000], got -1" in err
+    assert code == 2 and "argument --normal-smoothing: must be in [0, 10000], got -1" in err
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -32,8 +32,9 @@ __all__ = [
 #: of a segment-vertex; the paper's N is a few edges.
 TRIM_ORDER_MAX = 100
 #: The largest number of normal-filtering passes (`normal_smoothing`,
-#: `filter_normals`'s `iterations`); a handful is what noise needs.
-SMOOTHING_MAX = 1000
+#: `filter_normals`'s `iterations`); a handful is what noise needs, the bound
+#: keeps the work proportional to the mesh.
+SMOOTHING_MAX = 10000
 
 
 def canonical(a, dtype):

@@ -26,7 +26,7 @@ import warnings
 NORMAL_FILTERS = ("bilateral", "guided")
 # `meshseg._validate.TRIM_ORDER_MAX` and `SMOOTHING_MAX`, spelled out likewise.
 TRIM_ORDER_MAX = 100
-SMOOTHING_MAX = 1000
+SMOOTHING_MAX = 10000
 
 __all__ = ["main", "run", "build_parser"]
 

@@ -120,7 +120,7 @@ def filter_normals(
     vertices : (n, 3) float
     faces : (m, 3) int
     iterations : int
-        Number of filtering passes, in [0, 1000]; 0 returns the plain face normals.
+        Number of filtering passes, in [0, 10000]; 0 returns the plain face normals.
     sigma_r : float
         Range scale in degrees, in (0, 180): neighbours whose normals differ
         by much more than this (a crease, or strong noise) hardly count.

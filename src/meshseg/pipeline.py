@@ -266,7 +266,7 @@ def segment(
         Treat normals as lines (``|dot|``), for inconsistently wound input.
     normal_smoothing : int
         Iterations of bilateral normal filtering (`meshseg.filter_normals`
-        with its other defaults) before stage 1, in [0, 1000]; the three stages then
+        with its other defaults) before stage 1, in [0, 10000]; the three stages then
         compare the filtered normals. 0 (the default) is the paper: the
         plain face normals. For noisy input (the README's noisy-CAD setting
         uses 5). The region statistics of the result (`region_normals`,
