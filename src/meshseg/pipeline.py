@@ -50,6 +50,19 @@ class _Context:
     exponent: int = 0  # input vertices == ldexp(vertices, exponent); areas scale by 4**exponent
     input_vertices: np.ndarray | None = None
 
+    @property
+    def user_vertices(self):
+        """The vertices as given (the stages use the scaled `vertices`)."""
+        return self.vertices if self.input_vertices is None else self.input_vertices
+
+    @cached_property
+    def user_areas(self):
+        """Face areas in the units of `user_vertices`."""
+        if not self.exponent:
+            return self.areas
+        with np.errstate(over="ignore"):
+            return np.ldexp(self.areas, 2 * self.exponent)
+
 
 @dataclass(frozen=True, eq=False)
 class Segmentation:
@@ -131,7 +144,7 @@ class Segmentation:
         ctx = self._context
         trim = self.parameters["trim_angle"]
         return boundary_network(
-            ctx.vertices if ctx.input_vertices is None else ctx.input_vertices,
+            ctx.user_vertices,
             ctx.faces,
             self.labels,
             trim_angle=15.0 if trim is None else trim,
@@ -148,8 +161,8 @@ class Segmentation:
         from .surfaces import SurfaceMesh, fit_surfaces
 
         ctx = self._context
-        mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
-        return fit_surfaces(ctx.vertices, ctx.faces, self.labels, _mesh=mesh)
+        mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
+        return fit_surfaces(ctx.user_vertices, ctx.faces, self.labels, _mesh=mesh)
 
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
@@ -163,7 +176,7 @@ class Segmentation:
         """
         from .html_viewer import write_html
 
-        write_html(path, self._context.vertices, self._context.faces, self, title=title)
+        write_html(path, self._context.user_vertices, self._context.faces, self, title=title)
 
     def to_png(self, path, *, size=(1600, 1200), view="iso", stage=None) -> None:
         """Write a picture (`meshseg.render`) of the final labels, or of `stage`'s.
@@ -173,14 +186,14 @@ class Segmentation:
         """
         from .export import write_segmentation
 
-        write_segmentation(path, self._context.vertices, self._context.faces, self,
+        write_segmentation(path, self._context.user_vertices, self._context.faces, self,
                            stage=stage, png_size=size, view=view)
 
     def _repr_html_(self) -> str:
         """The viewer embedded in a notebook (an iframe holding the whole page)."""
         from .html_viewer import html_document, iframe_html
 
-        return iframe_html(html_document(self._context.vertices, self._context.faces, self))
+        return iframe_html(html_document(self._context.user_vertices, self._context.faces, self))
 
     def at_region_angle(self, region_angle) -> "Segmentation":
         """The segmentation `segment` would give with another `region_angle`.
@@ -412,7 +425,7 @@ def _merge_surfaces(ctx, labels):
     from .surface_merging import surface_merging
     from .surfaces import SurfaceMesh, measure_noise
 
-    mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+    mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     measure_noise(mesh, labels)
     out, record = surface_merging(mesh, labels, ctx.topology.face_pairs)
