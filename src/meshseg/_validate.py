@@ -25,15 +25,16 @@ import numpy as np
 
 __all__ = [
     "check_mesh", "check_angle", "check_int", "check_real", "check_bool", "check_labels",
-    "check_progress", "index_pairs", "canonical", "TRIM_ORDER_MAX", "SMOOTHING_MAX",
+    "check_progress", "real_number", "index_pairs", "canonical", "TRIM_ORDER_MAX", "SMOOTHING_MAX",
 ]
 
 #: The largest `trim_order` (N): noisy boundary parts within 100 mesh edges
 #: of a segment-vertex; the paper's N is a few edges.
 TRIM_ORDER_MAX = 100
 #: The largest number of normal-filtering passes (`normal_smoothing`,
-#: `filter_normals`'s `iterations`); a handful is what noise needs.
-SMOOTHING_MAX = 1000
+#: `filter_normals`'s `iterations`); a handful is what noise needs, the bound
+#: keeps the work proportional to the mesh.
+SMOOTHING_MAX = 10000
 
 
 def canonical(a, dtype):
@@ -148,9 +149,10 @@ def _real(value, name, what):
         a = float(value)
     except (OverflowError, ValueError):  # an int beyond float range
         raise ValueError(f"`{name}` is out of range, got {_short(value)}") from None
-    if math.isnan(a):
-        raise ValueError(f"`{name}` must be a number, got NaN")
     return a
+
+
+real_number = _real
 
 
 def _short(value):

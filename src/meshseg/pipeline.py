@@ -52,11 +52,17 @@ class _Context:
     input_vertices: np.ndarray | None = None
 
     @property
-    def user_vertices(self) -> np.ndarray:
-        """The vertices in the input's units (what results and outputs are given in)."""
-        if self.input_vertices is not None:
-            return self.input_vertices
-        return np.ldexp(self.vertices, self.exponent) if self.exponent else self.vertices
+    def user_vertices(self):
+        """The vertices as given (the stages use the scaled `vertices`)."""
+        return self.vertices if self.input_vertices is None else self.input_vertices
+
+    @cached_property
+    def user_areas(self):
+        """Face areas in the units of `user_vertices`."""
+        if not self.exponent:
+            return self.areas
+        with np.errstate(over="ignore"):
+            return np.ldexp(self.areas, 2 * self.exponent)
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,10 +162,8 @@ class Segmentation:
         from .surfaces import SurfaceMesh, fit_surfaces
 
         ctx = self._context
-        # in the input's units: the stages saw the mesh scaled by 2**-exponent
-        vertices = ctx.user_vertices
-        mesh = SurfaceMesh(vertices, ctx.faces, ctx.normals, np.ldexp(ctx.areas, 2 * ctx.exponent), ctx.degenerate)
-        return fit_surfaces(vertices, ctx.faces, self.labels, _mesh=mesh)
+        mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
+        return fit_surfaces(ctx.user_vertices, ctx.faces, self.labels, _mesh=mesh)
 
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
@@ -276,7 +280,7 @@ def segment(
         Treat normals as lines (``|dot|``), for inconsistently wound input.
     normal_smoothing : int
         Iterations of bilateral normal filtering (`meshseg.filter_normals`
-        with its other defaults) before stage 1, in [0, 1000]; the three stages then
+        with its other defaults) before stage 1, in [0, 10000]; the three stages then
         compare the filtered normals. 0 (the default) is the paper: the
         plain face normals. For noisy input (the README's noisy-CAD setting
         uses 5). The region statistics of the result (`region_normals`,
@@ -429,7 +433,7 @@ def _merge_surfaces(ctx, labels, tri_angle):
     from .surface_merging import surface_merging
     from .surfaces import SurfaceMesh, measure_noise
 
-    mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+    mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     measure_noise(mesh, labels)
     pairs = ctx.topology.face_pairs
