@@ -58,3 +58,17 @@ def test_surfaces_csv_of_freeform_names_the_closest(tmp_path):
         (row,) = list(csv.DictReader(fh))
     assert row["kind"] == "freeform" and row["closest"] in ("plane", "cylinder", "sphere", "cone", "torus")
     assert float(row["rms_distance"]) > 0
+
+
+def test_json_reports_surfaces_only_when_they_were_used_or_asked_for(capsys, tmp_path):
+    path = _cylinder_file(tmp_path)
+    assert main(["segment", str(path), "-o", str(tmp_path / "plain"), "--no-lsc", "--format", "json"]) == 0
+    out = capsys.readouterr().out
+    assert "cylinder" not in out  # the summary names no surfaces it did not fit
+    plain = json.loads((tmp_path / "plain" / "can.json").read_text())
+    assert plain["surfaces"] is None
+    assert all(r["surface"] is None for r in plain["regions"])
+    assert main(["segment", str(path), "-o", str(tmp_path / "merged"), "--no-lsc", "--surfaces", "--format", "json"]) == 0
+    merged = json.loads((tmp_path / "merged" / "can.json").read_text())
+    assert sorted(merged["surfaces"]["counts"]) == ["cylinder", "plane"]
+    assert all(r["surface"] is not None for r in merged["regions"])

@@ -606,7 +606,9 @@ def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
     (RGBA as in the ``.ply``), ``neighbours`` (ascending),
     ``boundary_lengths`` (shared length with each neighbour),
     ``border_length`` (along the mesh border) and ``surface`` (the fitted
-    surface, `meshseg.fit_surfaces`: ``kind``, ``rms_distance``,
+    surface, `meshseg.fit_surfaces`, when the segmentation merged by
+    surfaces or its surfaces were already computed; null otherwise:
+    ``kind``, ``rms_distance``,
     ``max_distance``, their ``_rel`` forms, ``rms_angle_deg`` and
     ``parameters``); and ``surfaces``: the counts per kind and the
     measured ``noise`` and ``normal_noise_deg`` the kinds were chosen by.
@@ -633,8 +635,11 @@ def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
     regions = []
     normals = seg.region_normals.tolist()
     has_normal = np.linalg.norm(seg.region_normals, axis=1) > 0
-    surf = seg.surfaces
-    records = surf.records()
+    # The surfaces cost more than stages 1+2 on large meshes: they are reported
+    # when the segmentation used them (surface merging) or they were already
+    # computed (asked for, e.g. by a ``.surfaces.csv`` written before).
+    surf = seg.surfaces if (seg.parameters.get("surfaces") or "surfaces" in seg.__dict__) else None
+    records = surf.records() if surf is not None else None
     for r in range(k):
         order = np.argsort(nbrs[r], kind="stable").tolist()
         regions.append(
@@ -648,7 +653,7 @@ def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
                 "neighbours": [nbrs[r][i] for i in order],
                 "boundary_lengths": [nlen[r][i] for i in order],
                 "border_length": float(border[r]) if r < border.size else 0.0,
-                "surface": {
+                "surface": None if records is None else {
                     "kind": records[r]["kind"],
                     "rms_distance": records[r]["rms_distance"],
                     "max_distance": records[r]["max_distance"],
@@ -670,7 +675,9 @@ def write_json(path, segmentation, *, mesh_stats=None, outputs=None):
         "n_regions": int(k),
         "n_faces": int(seg.labels.shape[0]),
         "seconds": float(sum(seg.stage_seconds.values())),
-        "surfaces": {"counts": surf.counts(), "noise": surf.noise, "normal_noise_deg": surf.normal_noise},
+        "surfaces": None if surf is None else {
+            "counts": surf.counts(), "noise": surf.noise, "normal_noise_deg": surf.normal_noise,
+        },
         "regions": regions,
     }
     if outputs is not None:
