@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import hashlib
 import os
 import shutil
 import sys
@@ -46,6 +45,8 @@ import tempfile
 import threading
 import time
 import uuid
+
+from .output_set import file_digest
 
 __all__ = ["Job", "run_jobs", "run_file", "warm_up", "estimate_peak_bytes", "file_digest"]
 
@@ -65,20 +66,6 @@ WARM_UP_DEATHS = 3
 
 # ----------------------------------------------------------------------------
 # worker side
-
-
-def file_digest(path):
-    """``(size in bytes, sha256 hex)`` of a file, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    size = 0
-    with open(path, "rb") as fh:
-        while True:
-            block = fh.read(1 << 20)
-            if not block:
-                break
-            size += len(block)
-            h.update(block)
-    return size, h.hexdigest()
 
 
 def _compile_count():

@@ -93,7 +93,8 @@ def _fsync_dir(directory):
         os.close(fd)
 
 
-def _sha256(path):
+def file_digest(path):
+    """``(size in bytes, sha256 hex)`` of a file, read in 1 MiB blocks."""
     h = hashlib.sha256()
     size = 0
     with open(path, "rb") as fh:
@@ -158,7 +159,7 @@ class OutputSet:
             if not os.path.exists(tmp):
                 continue
             try:
-                size, digest = _sha256(tmp)
+                size, digest = file_digest(tmp)
             except OSError as exc:
                 raise OutputError(target, exc) from None
             out.append({**name_fields("file", os.path.basename(target)), "bytes": size, "sha256": digest})
@@ -291,7 +292,7 @@ def verify_set(json_path):
             name = entry["file"]
         path = os.path.join(directory, name)
         try:
-            size, digest = _sha256(path)
+            size, digest = file_digest(path)
         except OSError as exc:
             problems.append(f"{name}: {exc.strerror or exc}")
             continue
