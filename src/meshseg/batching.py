@@ -139,9 +139,10 @@ def segment_options(**overrides):
     destinations: ``tri_angle``, ``lsc``, ``region_angle``, ``formats``,
     ``stages``, ...); ``formats`` also takes ``"seg,ply"`` or a list of names.
     """
-    from .cli import _formats, build_parser
+    from .cli import _formats, _resolve_segment_args, build_parser
 
     ns = build_parser().parse_args(["segment", "INPUT"])
+    _resolve_segment_args(ns)  # the defaults as values (not the parser's markers)
     options = {k: v for k, v in vars(ns).items() if k not in _NOT_PARAMETERS}
     for key, value in overrides.items():
         if key not in options:
@@ -385,8 +386,11 @@ def local_cluster(n_workers):
         "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     }
     with dask.config.set(config):
+        # no dashboard, and the scheduler's HTTP endpoints on a free port (not 8787,
+        # which another cluster may hold)
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=40)
+                            dashboard_address=":0", scheduler_kwargs={"dashboard": False},
+                            silence_logs=40)
 
 
 class _cluster:
