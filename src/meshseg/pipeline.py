@@ -52,9 +52,11 @@ class _Context:
     input_vertices: np.ndarray | None = None
 
     @property
-    def user_vertices(self):
-        """The vertices as given (the stages use the scaled `vertices`)."""
-        return self.vertices if self.input_vertices is None else self.input_vertices
+    def user_vertices(self) -> np.ndarray:
+        """The vertices in the input's units (what results and outputs are given in)."""
+        if self.input_vertices is not None:
+            return self.input_vertices
+        return np.ldexp(self.vertices, self.exponent) if self.exponent else self.vertices
 
     @cached_property
     def user_areas(self):
