@@ -195,7 +195,9 @@ def test_timeout_record_and_worker_replaced(client, tmp_path):
     shutil.copy(DATA / "soup.stl", folder / "soup.stl")
     before = set(client.scheduler_info()["workers"])
     out = tmp_path / "out"
-    summary = meshseg.batch(folder, out, client=client, timeout=1.5)
+    # 300 filter passes keep the 327k-triangle file busy for several seconds on
+    # any machine, while the two small files still take milliseconds
+    summary = meshseg.batch(folder, out, client=client, timeout=1.5, normal_smoothing=300)
     recs = {pathlib.Path(r["path"]).name: r for r in _records(out)}
     assert recs["big.stl"]["status"] == "timeout" and "1.5 s timeout" in recs["big.stl"]["error"]
     assert recs["big.stl"]["outputs"] == [] and recs["big.stl"]["sha256"] is not None
