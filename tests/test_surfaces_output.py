@@ -72,3 +72,15 @@ def test_json_reports_surfaces_only_when_they_were_used_or_asked_for(capsys, tmp
     merged = json.loads((tmp_path / "merged" / "can.json").read_text())
     assert sorted(merged["surfaces"]["counts"]) == ["cylinder", "plane"]
     assert all(r["surface"] is not None for r in merged["regions"])
+
+
+def test_surfaces_of_a_mesh_without_extent_are_an_answer_not_an_error(capsys, tmp_path):
+    # every face degenerate (collinear vertices): the tolerances are zero
+    path = tmp_path / "line.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\nf 1 3 4\n")
+    code = main(["segment", str(path), "-o", str(tmp_path / "out"), "--surfaces", "--format", "json,surfaces"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    report = json.loads((tmp_path / "out" / "line.json").read_text())
+    assert report["n_regions"] >= 1
+    assert all(r["surface"]["kind"] == "plane" for r in report["regions"])

@@ -347,7 +347,7 @@ class SurfaceMesh:
         tol_max = self.floor + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * self.noise + sag_max
         tol_ang = 2.0 * (self.floor + self.noise) * shape
         tol_dev = DEFLECTION + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * (self.floor + self.noise) * shape
-        return max(rms_d / tol_rms, max_d / tol_max, rms_a / tol_ang, dev / tol_dev)
+        return max(_over(rms_d, tol_rms), _over(max_d, tol_max), _over(rms_a, tol_ang), _over(dev, tol_dev))
 
     def prepare(self, fidx):
         """What the fits of the faces `fidx` need (gathered once): the full
@@ -563,3 +563,11 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
         diagonal=float(mesh.diagonal),
         _parameters=tuple(params),
     )
+
+
+def _over(value, tolerance):
+    """``value / tolerance``, where a zero tolerance (a mesh with no extent or
+    no usable face) admits exactly zero and nothing more."""
+    if tolerance > 0.0:
+        return value / tolerance
+    return 0.0 if value <= 0.0 else math.inf
