@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import os
 import pathlib
+import time
 
 import numpy as np
 import pytest
@@ -46,6 +47,22 @@ def browser():
         b.close()
 
 
+
+def wait_until(target, expression, timeout_ms):
+    """Poll `expression` in a page or frame from here until it is truthy.
+
+    Playwright's own ``wait_for_function`` polls with ``eval`` inside the
+    page, which the viewer's Content-Security-Policy (no 'unsafe-eval')
+    forbids once the page has to be polled; ``evaluate`` is not affected.
+    """
+    deadline = time.monotonic() + timeout_ms / 1000.0
+    while True:
+        if target.evaluate(expression):
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not true after {timeout_ms / 1000:.0f} s: {expression}")
+        time.sleep(0.1)
+
 class Page:
     """A viewer page with its console errors, page errors, dialogs and requests."""
 
@@ -67,10 +84,8 @@ class Page:
         self.requests_allowed_done = False
         self.page.route("**/*", route)
         self.page.goto(url)
-        self.page.wait_for_function(
-            "(window.meshsegViewer && window.meshsegViewer.ready) || document.querySelector('.ms-error')",
-            timeout=timeout, polling=100,
-        )
+        wait_until(self.page, "(window.meshsegViewer && window.meshsegViewer.ready) || "
+                   "document.querySelector('.ms-error') !== null", timeout)
         assert self.page.query_selector(".ms-error") is None, self.page.inner_text(".ms-error")
 
     def js(self, expr, arg=None):
@@ -236,7 +251,7 @@ def test_mfcad_part_picking_angles_and_colours(browser, tmp_path, mfcad):
         region = pg.js(f"meshsegViewer.regionAt({c[0]}, {c[1]})")
         assert region >= 0
         page.mouse.move(box_["x"] + c[0], box_["y"] + c[1])
-        page.wait_for_function(f"document.querySelector('.ms-info').textContent.startsWith('region{region}')")
+        wait_until(page, f"document.querySelector('.ms-info').textContent.startsWith('region{region}')", 30000)
         text = page.inner_text(".ms-info")
         assert f"triangles\t{int(seg.region_face_counts[region])}" in text
         page.mouse.click(box_["x"] + c[0], box_["y"] + c[1])
@@ -329,7 +344,7 @@ def test_notebook_iframe_runs_the_viewer(browser, tmp_path):
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(path.resolve().as_uri())
     frame = page.frames[1]
-    frame.wait_for_function("window.meshsegViewer && window.meshsegViewer.ready", timeout=60000)
+    wait_until(frame, "!!(window.meshsegViewer && window.meshsegViewer.ready)", 60000)
     assert frame.evaluate("meshsegViewer.stages") == ["input", "triangle_merging", "region_merging"]
     assert frame.evaluate("meshsegViewer.regionCount()") == 6
     assert errors == []
