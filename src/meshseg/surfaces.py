@@ -46,6 +46,7 @@ import numpy as np
 
 from ._validate import check_labels, check_mesh
 from .geometry import face_geometry
+from .surface_measures import measure as measure_surface
 from .surface_fitting import KINDS, N_PARAMETERS, distances, fit, principal_curvature, surface_normals
 
 __all__ = ["Surfaces", "fit_surfaces", "KINDS", "SurfaceMesh"]
@@ -299,7 +300,13 @@ class SurfaceMesh:
         """RMS and largest vertex distance, RMS chord-normal angle (radians),
         the tessellation allowances (RMS and largest chord sag), and the
         largest angle between a face's normal and the surface's at one of its
-        corners (radians)."""
+        corners (radians): `meshseg.surface_measures.measure`, the compiled
+        form of `measure_reference`."""
+        return measure_surface(kind, par, self.vertices, vid, w, nrm, tri, fidx,
+                               self.normals, self.areas, self.degenerate)
+
+    def measure_reference(self, kind, par, fidx, vid, w, nrm, tri):
+        """`measure` in numpy, array by array (the reference of the kernel)."""
         pts = self.vertices[vid]
         sd = distances(kind, par, pts)
         d = np.abs(sd)
