@@ -91,3 +91,100 @@ def test_measure_of_an_exact_plane_is_zero():
     vid, w, nrm, tri = mesh.gather(fidx)
     out = mesh.measure("plane", {"normal": np.array([0.0, 0, 1]), "offset": 0.0}, fidx, vid, w, nrm, tri)
     assert out == pytest.approx((0, 0, 0, 0, 0, 0), abs=1e-15)
+
+
+def _random_regions(rng, n_faces):
+    labels = rng.integers(0, max(1, n_faces // 2), n_faces)
+    labels = np.unique(labels, return_inverse=True)[1].ravel()
+    k = int(labels.max()) + 1
+    order = np.argsort(labels, kind="stable")
+    foff = np.searchsorted(labels[order], np.arange(k + 1))
+    return order, foff
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 15), n_faces=st.integers(1, 14))
+def test_gather_many_matches_gather(seed, n_vertices, n_faces):
+    from meshseg.surface_batch import gather_many
+
+    rng = np.random.default_rng(seed)
+    v, faces = _random_mesh(rng, n_vertices, n_faces)
+    mesh = SurfaceMesh(v, faces)
+    order, foff = _random_regions(rng, n_faces)
+    g = gather_many(mesh, order, foff)
+    for r in range(foff.shape[0] - 1):
+        fidx, vid, w, nrm, tri = g.region(r)
+        want = mesh.gather(order[foff[r]:foff[r + 1]])
+        assert np.array_equal(fidx, order[foff[r]:foff[r + 1]])
+        assert np.array_equal(vid, want[0]) and np.array_equal(tri, want[3])
+        np.testing.assert_allclose(w, want[1], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(nrm, want[2], rtol=1e-9, atol=1e-12)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 15), n_faces=st.integers(1, 14),
+       floor=st.sampled_from([0.0, 1e-3, 0.1]), flat=st.booleans())
+def test_fit_planes_many_matches_fit(seed, n_vertices, n_faces, floor, flat):
+    from meshseg.surface_batch import fit_planes_many, gather_many
+
+    rng = np.random.default_rng(seed)
+    v, faces = _random_mesh(rng, n_vertices, n_faces)
+    if flat:  # nearly planar: the case the fits are made for
+        v[:, 2] = 0.01 * v[:, 2]
+    mesh = SurfaceMesh(v, faces)
+    order, foff = _random_regions(rng, n_faces)
+    g = gather_many(mesh, order, foff)
+    normals, offsets, ok = fit_planes_many(mesh, g, floor)
+    for r in range(foff.shape[0] - 1):
+        _, vid, w, nrm, _ = g.region(r)
+        want = fit("plane", v[vid], w, nrm, scale_floor=floor)
+        assert ok[r] == (want is not None)
+        if want is None:
+            continue
+        # eigenvectors of a (nearly) repeated eigenvalue are not determined
+        ev = np.linalg.eigvalsh(np.cov((v[vid] - v[vid].mean(0)).T, aweights=w) if vid.shape[0] > 1 else np.eye(3))
+        if ev[1] - ev[0] < 1e-6 * max(ev[2], 1e-300):
+            continue
+        np.testing.assert_allclose(normals[r], want["normal"], atol=1e-6)
+        assert offsets[r] == pytest.approx(want["offset"], abs=1e-6)
+
+
+def _reference_fit(v, f, labels):
+    """fit_surfaces region by region, every region through first_fits and select."""
+    from meshseg.surfaces import region_face_lists
+
+    mesh = SurfaceMesh(np.asarray(v, float), np.asarray(f, np.int64))
+    k = int(labels.max()) + 1
+    regions = region_face_lists(labels, k)
+    fits = [mesh.first_fits(fidx) if fidx.shape[0] else None for fidx in regions]
+    mesh.set_noise(fits, regions, labels)
+    return mesh, [mesh.select(fidx, cache=fits[r]) for r, fidx in enumerate(regions)]
+
+
+@pytest.mark.parametrize("tri_angle", [4.0, 12.0])
+def test_fit_surfaces_matches_the_region_by_region_reference(tri_angle):
+    import meshseg
+    from surface_meshes import noisy, place, torus
+
+    v0, f = torus(sections=32, rows=16)
+    v, _ = place(v0, 2)
+    v = noisy(v, f, 2.0, 2)
+    labels = meshseg.segment(v, f, tri_angle=tri_angle, region_angle=None, trim_angle=None).labels
+    got = meshseg.fit_surfaces(v, f, labels)
+    mesh, want = _reference_fit(v, f, labels)
+    assert got.noise == pytest.approx(mesh.noise, rel=1e-12)
+    assert len(set(got.kind)) > 1
+    sizes = np.bincount(labels)
+    for r, (kind, par, rms_d, max_d, rms_a, ratio) in enumerate(want):
+        assert got.kind[r] == kind
+        if kind == "freeform" and sizes[r] < 6:
+            continue  # the closest of fits with about as many parameters as points: rounding decides
+        # abs: an angle from the arccos of a cosine rounded near 1 is 1.5e-8
+        # radians, a ratio of 1e-4 to the tolerance of an exact triangle
+        assert got.fit_ratio[r] == pytest.approx(ratio, rel=1e-6, abs=1e-3)
+        assert got.rms_distance[r] == pytest.approx(rms_d, rel=1e-6, abs=1e-12)
+        for key, val in par.items():
+            if isinstance(val, str):
+                assert got.parameters(r)[key] == val
+            else:
+                np.testing.assert_allclose(got.parameters(r)[key], val, rtol=1e-6, atol=1e-9)

@@ -46,6 +46,9 @@ import numpy as np
 
 from ._validate import check_labels, check_mesh
 from .geometry import face_geometry
+from .surface_batch import Gathered, fit_planes_many, gather_many, shapes_many
+from .surface_measures import finish_many
+from .surface_measures import many as measure_many
 from .surface_measures import measure as measure_surface
 from .surface_fitting import KINDS, N_PARAMETERS, distances, fit, principal_curvature, surface_normals
 
@@ -57,6 +60,7 @@ NOISE_MIN_VERTICES = 10
 DEFLECTION = math.radians(15.0)  # a face further from its surface's normals is a facet of a polyhedron
 SCREEN = 3.0  # cone and torus: closed-form estimates this far outside tolerance are not iterated
 NOISE_PATCHES = 400
+FIRST_KINDS = ("plane", "cylinder", "sphere")  # fitted before the noise is known (`first_fits`)
 PLURAL = {"plane": "planes", "cylinder": "cylinders", "sphere": "spheres", "cone": "cones",
           "torus": "tori", "freeform": "freeform", "empty": "empty"}
 
@@ -171,12 +175,11 @@ class SurfaceMesh:
         self.areas = areas
         self.degenerate = degenerate
         self.fw = np.where(degenerate, 0.0, areas)  # weight of a face's normal
-        tri = vertices[faces]
-        self.centroids = tri.mean(axis=1)
-        e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]], axis=1)
-        e2 = np.einsum("ijk,ijk->ij", e, e)
-        self.edge_sq = e2.mean(axis=1)
-        self.edge_max = np.sqrt(e2.max(axis=1))
+        c0, c1, c2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+        self.centroids = (c0 + c1 + c2) / 3.0
+        e2 = [np.einsum("ij,ij->i", d, d) for d in (c1 - c0, c2 - c1, c0 - c2)]
+        self.edge_sq = (e2[0] + e2[1] + e2[2]) / 3.0
+        self.edge_max = np.sqrt(np.maximum(np.maximum(e2[0], e2[1]), e2[2]))
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         self.diagonal = float(np.linalg.norm(hi - lo))
         self.floor = FLOOR_REL * self.diagonal
@@ -356,12 +359,25 @@ class SurfaceMesh:
         tol_dev = DEFLECTION + (3.0 + math.sqrt(2.0 * math.log(max(n, 2)))) * (self.floor + self.noise) * shape
         return max(_over(rms_d, tol_rms), _over(max_d, tol_max), _over(rms_a, tol_ang), _over(dev, tol_dev))
 
-    def prepare(self, fidx):
-        """What the fits of the faces `fidx` need (gathered once): the full
-        vertex data, a sample of it for fitting and screening (every k-th
-        vertex by id, and the faces whose smallest vertex is among them: the
-        same whatever the order of the faces), and the RMS edge length."""
-        vid, w, nrm, tri = self.gather(fidx)
+    def ratio_many(self, n, shape, rms_d, max_d, rms_a, sag_rms, sag_max, dev):
+        """`ratio` of arrays of regions."""
+        n = np.asarray(n, dtype=np.float64)
+        shape = np.asarray(shape, dtype=np.float64)
+        spread = 3.0 + np.sqrt(2.0 * np.log(np.maximum(n, 2)))
+        tol_rms = self.floor + 2.0 * self.noise + sag_rms
+        tol_max = self.floor + spread * self.noise + sag_max
+        tol_ang = 2.0 * (self.floor + self.noise) * shape
+        tol_dev = DEFLECTION + spread * (self.floor + self.noise) * shape
+        return np.maximum.reduce([_over_many(rms_d, tol_rms), _over_many(max_d, tol_max),
+                                  _over_many(rms_a, tol_ang), _over_many(dev, tol_dev)])
+
+    def prepare(self, fidx, gathered=None):
+        """What the fits of the faces `fidx` need (gathered once, or given as
+        `gathered`, the (vid, w, nrm, tri) of `gather`): the full vertex
+        data, a sample of it for fitting and screening (every k-th vertex by
+        id, and the faces whose smallest vertex is among them: the same
+        whatever the order of the faces), and the RMS edge length."""
+        vid, w, nrm, tri = self.gather(fidx) if gathered is None else gathered
         fa = self.areas[fidx]
         es = self.edge_sq[fidx]
         ebar = math.sqrt(float(fa @ es / fa.sum()) if fa.sum() > 0 else float(es.mean()))
@@ -386,15 +402,19 @@ class SurfaceMesh:
         sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
         return full, sample, ebar, shape
 
-    def fit_kind(self, kind, prep):
-        """(parameters, measures on the sample) of one kind, or (None, None)."""
+    def fit_kind(self, kind, prep, first=False):
+        """(parameters, measures on the sample) of one kind, or (None, None).
+
+        `first`: a first fit (`first_fits`, made before the noise is known),
+        whose Huber scale is floored at `floor` alone."""
         (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri) = prep[:2]
         if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 1):
             return None, None
         screen = None
         if kind in ("cone", "torus"):
             screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * self.turn(snrm, stri))
-        par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=self.floor + self.noise, screen=screen)
+        floor = self.floor if first else self.floor + self.noise
+        par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=floor, screen=screen)
         if par is None:
             return None, None
         return par, self.measure(kind, par, sf, svid, sw, snrm, stri)
@@ -408,11 +428,11 @@ class SurfaceMesh:
         th = np.arccos(np.clip(np.abs(np.einsum("ijk,ijk->ij", nrm[a], nrm[b])), 0.0, 1.0))
         return math.sqrt(float(np.mean(th * th))) / 8.0 if th.size else 0.0
 
-    def first_fits(self, fidx, kinds=("plane", "cylinder", "sphere")):
-        prep = self.prepare(fidx)
+    def first_fits(self, fidx, kinds=FIRST_KINDS, gathered=None):
+        prep = self.prepare(fidx, gathered)
         out = {"_n": int(prep[0][1].shape[0]), "_prep": prep}
         for kind in kinds:
-            out[kind] = self.fit_kind(kind, prep)
+            out[kind] = self.fit_kind(kind, prep, first=True)
         return out
 
     def select(self, fidx, kinds=KINDS, cache=None, force_small=True):
@@ -432,7 +452,8 @@ class SurfaceMesh:
             if cache is not None and kind in cache:
                 par, m = cache[kind]
             else:
-                par, m = self.fit_kind(kind, prep)
+                first = cache is not None and cache.get("_first") and kind in FIRST_KINDS
+                par, m = self.fit_kind(kind, prep, first=bool(first))
             if par is None:
                 continue
             ratio = self.ratio(n, shape, *m)
@@ -488,20 +509,77 @@ def _paraboloid_residuals(p, w, tri, fn, fw):
 
 def region_face_lists(labels, k):
     """The faces of each label 0..k-1 (ascending), as views into one array."""
+    order, foff = region_order(labels, k)
+    return [order[foff[r]:foff[r + 1]] for r in range(k)]
+
+
+def region_order(labels, k):
+    """Face ids sorted by label (stable) and the offsets of labels 0..k."""
     order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(k + 1))
-    return [order[bounds[r]:bounds[r + 1]] for r in range(k)]
+    return order, np.searchsorted(labels[order], np.arange(k + 1))
 
 
-def measure_noise(mesh, labels):
+def measure_noise(mesh, labels, gathered=None):
     """Set `mesh.noise` from the regions of `labels` (the first pass of
-    `fit_surfaces`); return the regions' face lists and first fits."""
+    `fit_surfaces`); return the regions' face lists and first fits.
+
+    Only regions of at least ``NOISE_MIN_VERTICES`` vertices count towards
+    the noise, so only they are fitted here (the others get None).
+    `gathered`: the regions' `surface_batch.gather_many`, when made already.
+    """
     labels = np.asarray(labels, dtype=np.int64)
     k = int(labels.max()) + 1 if labels.size else 0
-    regions = region_face_lists(labels, k)
-    fits = [mesh.first_fits(fidx) if fidx.shape[0] else None for fidx in regions]
+    order, foff = region_order(labels, k)
+    regions = [order[foff[r]:foff[r + 1]] for r in range(k)]
+    g = gather_many(mesh, order, foff) if gathered is None else gathered
+    counts = g.counts
+    fits = [None] * k
+    for r in np.flatnonzero(counts >= NOISE_MIN_VERTICES).tolist():
+        fidx, vid, w, nrm, tri = g.region(r)
+        fits[r] = mesh.first_fits(fidx, gathered=(vid, w, nrm, tri))
     mesh.set_noise(fits, regions, labels)
     return regions, fits
+
+
+def small_planes(mesh, g, regions, force_small=True, first=True):
+    """`SurfaceMesh.select` of the regions `regions` of `g` (at most
+    ``MAX_FIT_POINTS`` vertices each) where it gives a plane, at once.
+
+    Returns (done (q,) bool, normals, offsets, measures (6 arrays), ratios):
+    ``done[i]`` where the plane of region ``regions[i]`` is within tolerance
+    (or, with `force_small`, the region has one or two faces), which is then
+    what `select` gives; the others need `select`. `first`: the planes are
+    first fits (`SurfaceMesh.fit_kind`), as in `fit_surfaces`.
+    """
+    regions = np.asarray(regions, dtype=np.int64)
+    sub = _subset(g, regions)
+    normals, offsets, ok = fit_planes_many(mesh, sub, mesh.floor if first else mesh.floor + mesh.noise)
+    pars = np.zeros((regions.shape[0], 8))
+    pars[:, :3] = normals
+    pars[:, 3] = offsets
+    pars[~ok] = 0.0
+    sums = measure_many(np.zeros(regions.shape[0], dtype=np.int64), pars, mesh.vertices, sub.vid, sub.w, sub.nrm,
+                        sub.tri, sub.fidx, sub.voff, sub.foff, mesh.normals, mesh.areas, mesh.degenerate)
+    m = finish_many(sums)
+    shape = shapes_many(mesh, sub.fidx, sub.foff)[0]
+    ratio = mesh.ratio_many(sub.counts, shape, *m)
+    nfaces = np.diff(sub.foff)
+    if force_small:
+        ratio = np.where(nfaces <= 2, np.minimum(ratio, 1.0), ratio)
+    done = ok & (ratio <= 1.0)
+    return done, normals, offsets, m, ratio
+
+
+def _subset(g, regions):
+    """The records of some regions of `g`, renumbered 0..len(regions)-1."""
+    vc = g.voff[regions + 1] - g.voff[regions]
+    fc = g.foff[regions + 1] - g.foff[regions]
+    voff = np.concatenate([[0], np.cumsum(vc)])
+    foff = np.concatenate([[0], np.cumsum(fc)])
+    vsel = np.repeat(g.voff[regions] - voff[:-1], vc) + np.arange(voff[-1])
+    fsel = np.repeat(g.foff[regions] - foff[:-1], fc) + np.arange(foff[-1])
+    # local vertex numbers stay local: each region's records keep their order
+    return Gathered(g.vid[vsel], g.w[vsel], g.nrm[vsel], g.tri[fsel], voff, g.fidx[fsel], foff)
 
 
 def fit_surfaces(vertices, faces, labels, *, _mesh=None):
@@ -539,23 +617,43 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
     if labels.size and labels.min() < 0:
         raise ValueError(f"labels must be >= 0, got {int(labels.min())}")
     k = int(labels.max()) + 1 if labels.size else 0
-    regions, fits = measure_noise(mesh, labels)
+    order, foff = region_order(labels, k)
+    g = gather_many(mesh, order, foff)
+    regions, fits = measure_noise(mesh, labels, gathered=g)
     kind = np.empty(k, dtype="<U8")
     rms_d = np.full(k, np.nan)
     max_d = np.full(k, np.nan)
     rms_a = np.full(k, np.nan)
     ratio = np.full(k, np.nan)
-    params = []
+    params = [{} for _ in range(k)]
+    counts = g.counts
+    # the small regions (no sample) that come out planes: at once
+    small = np.flatnonzero((counts > 0) & (counts <= MAX_FIT_POINTS))
+    done = np.zeros(k, dtype=bool)
+    if small.size:
+        ok, normals, offsets, m, q = small_planes(mesh, g, small)
+        hit = small[ok]
+        done[hit] = True
+        kind[hit] = "plane"
+        rms_d[hit], max_d[hit], rms_a[hit], ratio[hit] = m[0][ok], m[1][ok], np.degrees(m[2][ok]), q[ok]
+        for r, nv, off in zip(hit.tolist(), normals[ok], offsets[ok].tolist()):
+            params[r] = {"normal": nv, "offset": off}
     for r, fidx in enumerate(regions):
+        if done[r]:
+            continue
         if fidx.shape[0] == 0:
             kind[r] = "empty"
-            params.append({})
             continue
-        kd, par, d1, d2, a1, q = mesh.select(fidx, cache=fits[r])
+        cache = fits[r]
+        if cache is None:
+            f_, vid, w, nrm, tri = g.region(r)
+            # the fits first_fits would have made, made when needed
+            cache = {"_prep": mesh.prepare(fidx, (vid, w, nrm, tri)), "_first": True}
+        kd, par, d1, d2, a1, q = mesh.select(fidx, cache=cache)
         fits[r] = None
         kind[r] = kd
         rms_d[r], max_d[r], rms_a[r], ratio[r] = d1, d2, math.degrees(a1), q
-        params.append(par)
+        params[r] = par
     diag = mesh.diagonal if mesh.diagonal > 0 else 1.0
     return Surfaces(
         kind=kind,
@@ -578,3 +676,12 @@ def _over(value, tolerance):
     if tolerance > 0.0:
         return value / tolerance
     return 0.0 if value <= 0.0 else math.inf
+
+
+def _over_many(value, tolerance):
+    """`_over` of arrays."""
+    value = np.asarray(value, dtype=np.float64)
+    tolerance = np.asarray(tolerance, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = value / np.where(tolerance > 0.0, tolerance, 1.0)
+    return np.where(tolerance > 0.0, out, np.where(value <= 0.0, 0.0, np.inf))

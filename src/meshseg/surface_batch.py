@@ -1,0 +1,157 @@
+"""Many regions at once: their vertex data and their planes.
+
+`fit_surfaces` and surface merging handle thousands of small regions (a
+noisy remesh leaves tens of thousands after stage 1, most of them one or
+two triangles). Fitting them one by one costs a millisecond of Python each;
+here the same arithmetic runs over all of them in a few array passes:
+
+* `gather_many`: every region's vertices (ascending ids), their weights (a
+  third of the area of the region's faces at them) and area-weighted mean
+  normals, and the faces in local numbering: `SurfaceMesh.gather` for all
+  regions, by one sort of (region, vertex) keys;
+* `fit_planes_many`: `surface_fitting.fit("plane", ...)` for all regions:
+  the unit frame, weighted PCA (stacked 3x3 ``eigh``) and the three
+  Huber-reweighted passes with per-region medians;
+* `shapes_many`: the face-shape factor of `SurfaceMesh.prepare`.
+
+A set of regions is given as face ids ``fidx`` concatenated region by region
+with offsets ``foff`` (region r has ``fidx[foff[r]:foff[r+1]]``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .surface_fitting import HUBER_K
+
+__all__ = ["Gathered", "gather_many", "fit_planes_many", "shapes_many", "segment_medians"]
+
+
+class Gathered:
+    """Vertex records of k regions: region r owns ``voff[r]:voff[r+1]``."""
+
+    __slots__ = ("vid", "w", "nrm", "tri", "voff", "fidx", "foff")
+
+    def __init__(self, vid, w, nrm, tri, voff, fidx, foff):
+        self.vid, self.w, self.nrm, self.tri, self.voff, self.fidx, self.foff = vid, w, nrm, tri, voff, fidx, foff
+
+    @property
+    def counts(self):
+        return np.diff(self.voff)
+
+    def region(self, r):
+        """(fidx, vid, w, nrm, tri) of region r, as `SurfaceMesh.gather` gives them."""
+        v0, v1 = self.voff[r], self.voff[r + 1]
+        f0, f1 = self.foff[r], self.foff[r + 1]
+        return self.fidx[f0:f1], self.vid[v0:v1], self.w[v0:v1], self.nrm[v0:v1], self.tri[f0:f1]
+
+
+def gather_many(mesh, fidx, foff):
+    """`SurfaceMesh.gather` of every region of (fidx, foff) at once."""
+    fidx = np.asarray(fidx, dtype=np.int64)
+    foff = np.asarray(foff, dtype=np.int64)
+    k = foff.shape[0] - 1
+    nv = np.int64(mesh.vertices.shape[0])
+    face_region = np.repeat(np.arange(k, dtype=np.int64), np.diff(foff))
+    corners = mesh.faces[fidx].ravel().astype(np.int64)
+    key = np.repeat(face_region, 3) * nv + corners
+    ukey, inv = np.unique(key, return_inverse=True)
+    inv = inv.ravel()
+    rec_region = ukey // nv
+    vid = ukey - rec_region * nv
+    voff = np.searchsorted(rec_region, np.arange(k + 1))
+    n = ukey.shape[0]
+    a3 = np.repeat(mesh.areas[fidx] / 3.0, 3)
+    w = np.bincount(inv, weights=a3, minlength=n)
+    fn = np.repeat(mesh.normals[fidx] * mesh.fw[fidx, None], 3, axis=0)
+    nrm = np.stack([np.bincount(inv, weights=fn[:, j], minlength=n) for j in range(3)], axis=1)
+    length = np.sqrt(np.einsum("ij,ij->i", nrm, nrm))
+    nrm = nrm / np.where(length > 0, length, 1.0)[:, None]
+    # a region whose faces all lack area counts its vertices alike
+    full = np.flatnonzero(np.diff(voff) > 0)
+    if full.size:
+        wmax = np.maximum.reduceat(w, voff[full])
+        flat = ~(wmax > 0)
+        if flat.any():
+            rec_flat = np.zeros(k, dtype=bool)
+            rec_flat[full[flat]] = True
+            w = np.where(rec_flat[rec_region], 1.0, w)
+    tri = (inv - voff[face_region].repeat(3)).reshape(-1, 3)
+    return Gathered(vid, w, nrm, tri, voff, fidx, foff)
+
+
+def segment_medians(values, seg, k):
+    """``np.median`` of `values` within each segment id 0..k-1 (seg sorted or not)."""
+    order = np.lexsort((values, seg))
+    sv = values[order]
+    counts = np.bincount(seg, minlength=k)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    lo = start + (counts - 1) // 2
+    hi = start + counts // 2
+    lo = np.minimum(lo, max(sv.shape[0] - 1, 0))
+    hi = np.minimum(hi, max(sv.shape[0] - 1, 0))
+    if sv.shape[0] == 0:
+        return np.zeros(k)
+    return np.where(counts > 0, 0.5 * (sv[lo] + sv[hi]), 0.0)
+
+
+def _sums(values, seg, k):
+    return np.bincount(seg, weights=values, minlength=k)
+
+
+def fit_planes_many(mesh, g, scale_floor):
+    """The plane of every region of `g` (`surface_fitting.fit("plane")`).
+
+    Returns (normals (k, 3), offsets (k,), ok (k,) bool): ``ok`` is False
+    where `fit` gives None (no extent).
+    """
+    k = g.voff.shape[0] - 1
+    seg = np.repeat(np.arange(k, dtype=np.int64), np.diff(g.voff))
+    p = mesh.vertices[g.vid]
+    w = g.w
+    wsum = _sums(w, seg, k)
+    safe = np.where(wsum > 0, wsum, 1.0)
+    center = np.stack([_sums(w * p[:, j], seg, k) for j in range(3)], axis=1) / safe[:, None]
+    q = p - center[seg]
+    scale = np.sqrt(_sums(w * np.einsum("ij,ij->i", q, q), seg, k) / safe)
+    ok = scale > 0
+    s_safe = np.where(ok, scale, 1.0)
+    q = q / s_safe[seg, None]
+    floor = np.maximum(scale_floor / s_safe, 1e-12)
+    wn = np.stack([_sums(w * g.nrm[:, j], seg, k) for j in range(3)], axis=1)
+    rw = w
+    for _ in range(3):
+        rws = _sums(rw, seg, k)
+        rws_safe = np.where(rws > 0, rws, 1.0)
+        c = np.stack([_sums(rw * q[:, j], seg, k) for j in range(3)], axis=1) / rws_safe[:, None]
+        qq = q - c[seg]
+        cov = np.empty((k, 3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                cov[:, i, j] = cov[:, j, i] = _sums(rw * qq[:, i] * qq[:, j], seg, k)
+        cov[~ok] = np.eye(3)
+        _, vecs = np.linalg.eigh(cov)
+        n = vecs[:, :, 0]
+        flip = np.einsum("ij,ij->i", wn, n) < 0
+        n = np.where(flip[:, None], -n, n)
+        r = np.einsum("ij,ij->i", qq, n[seg])
+        s = np.maximum(1.4826 * segment_medians(np.abs(r), seg, k), floor)
+        t = np.abs(r) / (HUBER_K * s[seg])
+        rw = w * np.where(t > 1.0, 1.0 / np.maximum(t, 1e-300), 1.0)
+    offset = np.einsum("ij,ij->i", c, n) * scale + np.einsum("ij,ij->i", center, n)
+    ok &= np.all(np.isfinite(n), axis=1) & np.isfinite(offset)
+    return n, offset, ok
+
+
+def shapes_many(mesh, fidx, foff):
+    """`SurfaceMesh.prepare`'s shape factor of every region of (fidx, foff)."""
+    k = foff.shape[0] - 1
+    seg = np.repeat(np.arange(k, dtype=np.int64), np.diff(foff))
+    fa = mesh.areas[fidx]
+    fw = mesh.fw[fidx]
+    good = fw > 0
+    g = np.zeros(fidx.shape[0])
+    g[good] = 0.75 * mesh.edge_sq[fidx][good] / (fa[good] * fa[good])
+    num = _sums(np.where(good, fw * g, 0.0), seg, k)
+    den = _sums(np.where(good, fw, 0.0), seg, k)
+    return np.where(den > 0, np.sqrt(num / np.where(den > 0, den, 1.0)), 0.0), num, den
