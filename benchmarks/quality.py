@@ -874,8 +874,10 @@ def main(argv=None):
                    help="fewer seeds, coarser remeshing, two small PSB models")
     p.add_argument("--surfaces-only", action="store_true",
                    help="run section 6 (fitted surfaces, the CAD preset) alone and replace it in --out")
-    p.add_argument("--noisy-preset", action="store_true",
-                   help="section 6: also segment the noisy remeshes with PRESETS['cad'] (very slow)")
+    p.add_argument("--noisy-preset", action="store_true", default=True,
+                   help="section 6: also segment the noisy remeshes with PRESETS['cad'] (the default)")
+    p.add_argument("--no-noisy-preset", dest="noisy_preset", action="store_false",
+                   help="section 6: skip segmenting the noisy remeshes with PRESETS['cad'] (minutes per part)")
     args = p.parse_args(argv)
     args.data = os.path.abspath(args.data)
     if not os.path.isdir(os.path.join(args.data, "groundtruth")):

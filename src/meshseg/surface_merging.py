@@ -26,12 +26,16 @@ stage) and never merging their union, which no single primitive fits.
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import surface_measures as sm
 from .labels import region_pairs, relabel_first_appearance
-from .surfaces import SurfaceMesh, region_face_lists
+from .surface_batch import gather_many, shapes_many
+from .surface_fitting import KINDS, N_PARAMETERS
+from .surfaces import MAX_FIT_POINTS, SurfaceMesh, _subset, region_order, small_planes
 
 __all__ = ["SurfaceMerges", "surface_merging"]
 
@@ -84,6 +88,10 @@ class SurfaceMerges:
         return relabel_first_appearance(parent[self.start_labels])
 
 
+GROWTH = 1.25  # a region is fitted again once its area has grown this much since its last fit
+SUPPORT = 3  # with noise, a union takes a kind of p parameters only with at least SUPPORT * p vertices
+
+
 def surface_merging(mesh: SurfaceMesh, labels, face_pairs):
     """Merge adjacent regions by surfaces (see the module notes).
 
@@ -102,33 +110,32 @@ def surface_merging(mesh: SurfaceMesh, labels, face_pairs):
     """
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     k = int(labels.max()) + 1 if labels.size else 0
-    faces_of = dict(enumerate(region_face_lists(labels, k)))
+    state = _State(mesh, labels, k)
+    pairs = region_pairs(labels, face_pairs) if k else np.zeros((0, 2), dtype=np.int64)
     nbrs = {r: set() for r in range(k)}
-    for a, b in region_pairs(labels, face_pairs).tolist():
+    for a, b in pairs.tolist():
         nbrs[a].add(b)
         nbrs[b].add(a)
     heap = []
+    payloads = []
 
-    def push(a, b):
-        a, b = min(a, b), max(a, b)
-        union = np.concatenate([faces_of[a], faces_of[b]])
-        kind, _, _, _, _, ratio = mesh.select(union, force_small=False)
-        if kind != "freeform" and ratio <= 1.0:
-            heapq.heappush(heap, (ratio, a, b, kind))
+    def push(ratio, a, b, kind, payload):
+        payloads.append((kind, payload))
+        heapq.heappush(heap, (ratio, a, b, len(payloads) - 1))
 
-    for a in range(k):
-        for b in sorted(nbrs[a]):
-            if b > a:
-                push(a, b)
+    for ratio, a, b, kind, payload in state.score_start(pairs):
+        push(ratio, a, b, kind, payload)
     merges, kinds, ratios = [], [], []
     next_id = k
     while heap:
-        ratio, a, b, kind = heapq.heappop(heap)
-        if a not in faces_of or b not in faces_of:
+        ratio, a, b, idx = heapq.heappop(heap)
+        if a not in state.faces or b not in state.faces:
             continue  # one side already merged: a stale candidate
+        kind, payload = payloads[idx]
+        payloads[idx] = None
         c = next_id
         next_id += 1
-        faces_of[c] = np.concatenate([faces_of.pop(a), faces_of.pop(b)])
+        state.merge(a, b, c, kind, payload)
         nc = (nbrs.pop(a) | nbrs.pop(b)) - {a, b}
         for r in nc:
             nbrs[r].discard(a)
@@ -139,7 +146,9 @@ def surface_merging(mesh: SurfaceMesh, labels, face_pairs):
         kinds.append(kind)
         ratios.append(ratio)
         for r in sorted(nc):
-            push(r, c)
+            got = state.score(r, c)
+            if got is not None:
+                push(got[0], r, c, got[1], got[2])
     record = SurfaceMerges(
         start_labels=labels.copy(),
         merges=np.array(merges, dtype=np.int64).reshape(-1, 2),
@@ -149,3 +158,227 @@ def surface_merging(mesh: SurfaceMesh, labels, face_pairs):
     )
     return record.labels_at(), record
 
+
+class _State:
+    """The live regions: faces, vertex data, surface, sums against it."""
+
+    def __init__(self, mesh, labels, k):
+        self.mesh = mesh
+        order, foff = region_order(labels, k)
+        g = gather_many(mesh, order, foff)
+        self.g = g
+        self.faces = {r: order[foff[r]:foff[r + 1]] for r in range(k)}
+        self.gathered = {}  # region -> (fidx, vid, w, nrm, tri), made when needed
+        self.area = dict(enumerate(np.bincount(labels, weights=mesh.areas, minlength=k).tolist()))
+        self.nvert = dict(enumerate(g.counts.tolist()))
+        _, num, den = shapes_many(mesh, order, foff)
+        self.shape_sums = {r: (num[r], den[r]) for r in range(k)}
+        self.surface = {}  # region -> (kind, par) or absent (no primitive fits it)
+        self.sums = {}
+        self.base_area = {}
+        self.epoch = {}
+        self.failed = set()  # (epoch, epoch) pairs whose union no primitive fits
+        self._start_surfaces(k)
+
+    # -- start ------------------------------------------------------------
+
+    def _start_surfaces(self, k):
+        mesh, g = self.mesh, self.g
+        counts = g.counts
+        small = np.flatnonzero(counts <= MAX_FIT_POINTS)
+        done = np.zeros(k, dtype=bool)
+        if small.size:
+            ok, normals, offsets, _, _ = small_planes(mesh, g, small, force_small=False, first=False)
+            for r, nv, off in zip(small[ok].tolist(), normals[ok], offsets[ok].tolist()):
+                self.surface[r] = ("plane", {"normal": nv, "offset": off})
+            done[small[ok]] = True
+        for r in np.flatnonzero(~done).tolist():
+            got = self._fit(r)
+            if got is not None:
+                self.surface[r] = got
+        codes = np.zeros(k, dtype=np.int64)
+        pars = np.zeros((k, 8))
+        for r, (kind, par) in self.surface.items():
+            codes[r], pars[r] = sm.pack(kind, par)
+        allsums = sm.many(codes, pars, mesh.vertices, g.vid, g.w, g.nrm, g.tri, g.fidx, g.voff, g.foff,
+                          mesh.normals, mesh.areas, mesh.degenerate)
+        for r in range(k):
+            self.base_area[r] = self.area[r]
+            self.epoch[r] = r
+            if r in self.surface:
+                self.sums[r] = allsums[r]
+
+    def score_start(self, pairs):
+        """The candidates among the starting pairs, all at once."""
+        out = []
+        if pairs.shape[0] == 0:
+            return out
+        mesh, g = self.mesh, self.g
+        a, b = pairs[:, 0], pairs[:, 1]
+        area = np.array([self.area[r] for r in range(len(self.faces))])
+        a_big = (area[a] > area[b]) | ((area[a] == area[b]) & (a < b))
+        big = np.where(a_big, a, b)
+        sml = np.where(a_big, b, a)
+        has = np.array([r in self.surface for r in range(len(self.faces))])
+        ext = np.flatnonzero(has[big])
+        ratio = np.full(pairs.shape[0], np.inf)
+        tot = None
+        if ext.size:
+            codes = np.zeros(ext.size, dtype=np.int64)
+            pars = np.zeros((ext.size, 8))
+            for i, r in enumerate(big[ext].tolist()):
+                codes[i], pars[i] = sm.pack(*self.surface[r])
+            sub = _subset(g, sml[ext])
+            part = sm.many(codes, pars, mesh.vertices, sub.vid, sub.w, sub.nrm, sub.tri, sub.fidx, sub.voff,
+                           sub.foff, mesh.normals, mesh.areas, mesh.degenerate)
+            base = np.stack([self.sums[r] for r in big[ext].tolist()])
+            tot = sm.combine(base, part)
+            n = g.counts[big[ext]] + g.counts[sml[ext]]
+            num = np.array([self.shape_sums[r][0] + self.shape_sums[s][0] for r, s in zip(big[ext], sml[ext])])
+            den = np.array([self.shape_sums[r][1] + self.shape_sums[s][1] for r, s in zip(big[ext], sml[ext])])
+            shape = np.where(den > 0, np.sqrt(num / np.where(den > 0, den, 1.0)), 0.0)
+            ratio[ext] = mesh.ratio_many(n, shape, *sm.finish_many(tot))
+        pos = np.full(pairs.shape[0], -1)
+        pos[ext] = np.arange(ext.size)
+        for i in np.flatnonzero(ratio <= 1.0).tolist():
+            r = int(big[i])
+            out.append((float(ratio[i]), int(min(a[i], b[i])), int(max(a[i], b[i])), self.surface[r][0],
+                        ("extend", r, tot[pos[i]])))
+        # the others: the union fitted, its plane first for all at once
+        rest = np.flatnonzero(~(ratio <= 1.0))
+        if rest.size:
+            lo, hi = np.minimum(a[rest], b[rest]), np.maximum(a[rest], b[rest])
+            fl = [np.concatenate([self.faces[x], self.faces[y]]) for x, y in zip(lo.tolist(), hi.tolist())]
+            sizes = np.array([f.shape[0] for f in fl])
+            foff = np.concatenate([[0], np.cumsum(sizes)])
+            ug = gather_many(mesh, np.concatenate(fl), foff)
+            cand = np.flatnonzero(ug.counts <= MAX_FIT_POINTS)
+            ok = np.zeros(rest.size, dtype=bool)
+            if cand.size:
+                hit, normals, offsets, _, q = small_planes(mesh, ug, cand, force_small=False, first=False)
+                for j, i in enumerate(cand.tolist()):
+                    if hit[j]:
+                        ok[i] = True
+                        par = {"normal": normals[j], "offset": float(offsets[j])}
+                        out.append((float(q[j]), int(lo[i]), int(hi[i]), "plane", ("fit", par)))
+            for i in np.flatnonzero(~ok).tolist():
+                x, y = int(lo[i]), int(hi[i])
+                if min(self.area[x], self.area[y]) < (GROWTH - 1.0) * max(self.area[x], self.area[y]):
+                    continue
+                if sizes[i] <= 2 and ug.counts[i] <= MAX_FIT_POINTS:
+                    self.failed.add((x, y))  # two faces: only a plane could fit
+                    continue
+                got = self._fit_union(x, y)
+                if got is not None:
+                    out.append((got[0], x, y, got[1], got[2]))
+        return out
+
+    # -- fitting ------------------------------------------------------------
+
+    def _data(self, r):
+        if r not in self.gathered:
+            if r < self.g.voff.shape[0] - 1:
+                self.gathered[r] = self.g.region(r)
+            else:
+                fidx = self.faces[r]
+                self.gathered[r] = (fidx, *self.mesh.gather(fidx))
+        return self.gathered[r]
+
+    def kinds(self, n):
+        """The kinds a union of `n` vertices may take: with measured noise, a
+        kind of p parameters needs at least ``SUPPORT * p`` vertices (the
+        plane any), since a fit with nearly as many parameters as points
+        leaves residuals below the noise whatever the surface."""
+        if not self.mesh.noise > 0:
+            return KINDS
+        return tuple(k for k in KINDS if k == "plane" or n >= SUPPORT * N_PARAMETERS[k])
+
+    def _select(self, fidx, gathered):
+        prep = self.mesh.prepare(fidx, gathered)
+        kinds = self.kinds(prep[0][1].shape[0])
+        kind, par, _, _, _, ratio = self.mesh.select(fidx, kinds=kinds, cache={"_prep": prep}, force_small=False)
+        if kind == "freeform" or not ratio <= 1.0:
+            return None
+        return kind, par, float(ratio)
+
+    def _fit(self, r):
+        """The surface of region r by `SurfaceMesh.select`, or None."""
+        fidx, vid, w, nrm, tri = self._data(r)
+        got = self._select(fidx, (vid, w, nrm, tri))
+        return None if got is None else got[:2]
+
+    def _fit_union(self, x, y):
+        """(ratio, kind, payload) of the union of x and y fitted, or None."""
+        key = (min(self.epoch[x], self.epoch[y]), max(self.epoch[x], self.epoch[y]))
+        if key in self.failed:
+            return None
+        union = np.concatenate([self.faces[x], self.faces[y]])
+        got = self._select(union, None)
+        if got is None:
+            self.failed.add(key)
+            return None
+        return got[2], got[0], ("fit", got[1])
+
+    def _region_sums(self, r, kind, par):
+        fidx, vid, w, nrm, tri = self._data(r)
+        mesh = self.mesh
+        return sm.sums(kind, par, mesh.vertices, vid, w, nrm, tri, fidx, mesh.normals, mesh.areas, mesh.degenerate)
+
+    def score(self, r, c):
+        """The candidate merge of regions r and c: (ratio, kind, payload) or None.
+
+        The larger region's surface (by area; ties: the smaller id) is
+        extended over the smaller: the union's measures are the sums of the
+        larger's and of the smaller's against that surface. When that is
+        outside tolerance, the union is fitted (`SurfaceMesh.select`), unless
+        the same two fits were found not to fit their union before.
+        """
+        x, y = min(r, c), max(r, c)
+        big, sml = (x, y) if self.area[x] >= self.area[y] else (y, x)
+        if big in self.surface:
+            kind, par = self.surface[big]
+            tot = sm.combine(self.sums[big], self._region_sums(sml, kind, par))
+            n = self.nvert[big] + self.nvert[sml]
+            num = self.shape_sums[big][0] + self.shape_sums[sml][0]
+            den = self.shape_sums[big][1] + self.shape_sums[sml][1]
+            shape = math.sqrt(num / den) if den > 0 else 0.0
+            ratio = self.mesh.ratio(n, shape, *sm.finish(tot))
+            if ratio <= 1.0:
+                return float(ratio), kind, ("extend", big, tot)
+        if self.area[sml] < (GROWTH - 1.0) * self.area[big]:
+            return None  # the union's fit would be about the larger's, which does not extend
+        return self._fit_union(x, y)
+
+    def merge(self, a, b, c, kind, payload):
+        """Region c = a + b, with the candidate's surface; fitted again when
+        it has grown by `GROWTH` since the surface was fitted."""
+        self.faces[c] = np.concatenate([self.faces.pop(a), self.faces.pop(b)])
+        self.area[c] = self.area.pop(a) + self.area.pop(b)
+        self.nvert[c] = self.nvert.pop(a) + self.nvert.pop(b)
+        sa, sb = self.shape_sums.pop(a), self.shape_sums.pop(b)
+        self.shape_sums[c] = (sa[0] + sb[0], sa[1] + sb[1])
+        for r in (a, b):
+            self.gathered.pop(r, None)
+        if payload[0] == "extend":
+            big = payload[1]
+            self.surface[c] = (kind, self.surface[big][1])
+            self.sums[c] = payload[2]
+            self.base_area[c] = self.base_area[big]
+            self.epoch[c] = self.epoch[big]
+            if self.area[c] > GROWTH * self.base_area[c]:
+                self.base_area[c] = self.area[c]
+                got = self._fit(c)
+                if got is not None:
+                    self.surface[c] = got
+                    self.sums[c] = self._region_sums(c, *got)
+                    self.epoch[c] = c
+        else:
+            self.surface[c] = (kind, payload[1])
+            self.sums[c] = self._region_sums(c, kind, payload[1])
+            self.base_area[c] = self.area[c]
+            self.epoch[c] = c
+        for r in (a, b):
+            self.surface.pop(r, None)
+            self.sums.pop(r, None)
+            self.base_area.pop(r, None)
+            self.epoch.pop(r, None)
