@@ -158,13 +158,15 @@ def _fit_plane_unit(p, w, nrm, floor):
     return {"normal": n, "offset": float(c @ n)}
 
 
-def _fit_sphere_unit(p, w, nrm, floor):
+def _fit_sphere_unit(p, w, nrm, floor, screen=None):
     a = np.hstack([2.0 * p, np.ones((p.shape[0], 1))])
     b = np.einsum("ij,ij->i", p, p)
     sw = np.sqrt(w)
     sol = np.linalg.lstsq(a * sw[:, None], b * sw, rcond=None)[0]
     c = sol[:3]
     r = math.sqrt(max(sol[3] + c @ c, 1e-300))
+    if not _screened(lambda x: np.linalg.norm(p - x[:3], axis=1) - x[3], [*c, r], w, screen):
+        return None
     rw = w
     for _ in range(_ITER):
         d = p - c
@@ -213,7 +215,7 @@ def _lines_meeting_point(p2, m2, w):
         return (w @ p2) / w.sum()
 
 
-def _fit_cylinder_unit(p, w, nrm, floor):
+def _fit_cylinder_unit(p, w, nrm, floor, screen=None):
     a = _axis_from_normals(w, nrm)
     u, v = _perp_basis(a)
     p2 = np.stack([p @ u, p @ v], axis=1)
@@ -221,6 +223,8 @@ def _fit_cylinder_unit(p, w, nrm, floor):
     c2 = _lines_meeting_point(p2, m2, w)
     c = c2[0] * u + c2[1] * v
     r = float(w @ np.linalg.norm(p2 - c2, axis=1) / w.sum())
+    if not _screened(lambda x: np.linalg.norm(p2 - x[:2], axis=1) - x[2], [*c2, r], w, screen):
+        return None
     for _ in range(_ITER):
         u, v = _perp_basis(a)
         q = p - c
@@ -434,9 +438,9 @@ def fit(kind, p, w, nrm, scale_floor=0.0, screen=None):
         Smallest residual scale of the Huber weights, in the units of `p`
         (the expected noise; 0 for exact data).
     screen : float, optional
-        Cone and torus only: give up (None) when the closed-form estimate's
-        RMS distance is above this (in the units of `p`), before the
-        iterations; the estimate of a surface of that kind is close, and
+        Give up (None) when the closed-form estimate's RMS distance is above
+        this (in the units of `p`), before the iterations (all kinds but
+        the plane); the estimate of a surface of that kind is close, and
         iterating costs most of the fit.
 
     Returns
@@ -457,7 +461,7 @@ def fit(kind, p, w, nrm, scale_floor=0.0, screen=None):
     floor = max(scale_floor / scale, 1e-12)
     with np.errstate(all="ignore"):
         try:
-            if kind in ("cone", "torus"):
+            if kind != "plane":
                 par = _FITS[kind](q, w, nrm, floor, None if screen is None else screen / scale)
             else:
                 par = _FITS[kind](q, w, nrm, floor)

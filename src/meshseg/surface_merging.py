@@ -263,7 +263,7 @@ class _State:
                         out.append((float(q[j]), int(lo[i]), int(hi[i]), "plane", ("fit", par)))
             for i in np.flatnonzero(~ok).tolist():
                 x, y = int(lo[i]), int(hi[i])
-                if min(self.area[x], self.area[y]) < (GROWTH - 1.0) * max(self.area[x], self.area[y]):
+                if not self._worth_fitting(*((x, y) if self.area[x] >= self.area[y] else (y, x))):
                     continue
                 if sizes[i] <= 2 and ug.counts[i] <= MAX_FIT_POINTS:
                     self.failed.add((x, y))  # two faces: only a plane could fit
@@ -296,7 +296,8 @@ class _State:
     def _select(self, fidx, gathered):
         prep = self.mesh.prepare(fidx, gathered)
         kinds = self.kinds(prep[0][1].shape[0])
-        kind, par, _, _, _, ratio = self.mesh.select(fidx, kinds=kinds, cache={"_prep": prep}, force_small=False)
+        kind, par, _, _, _, ratio = self.mesh.select(fidx, kinds=kinds, cache={"_prep": prep}, force_small=False,
+                                                     screen_all=True)
         if kind == "freeform" or not ratio <= 1.0:
             return None
         return kind, par, float(ratio)
@@ -345,9 +346,17 @@ class _State:
             ratio = self.mesh.ratio(n, shape, *sm.finish(tot))
             if ratio <= 1.0:
                 return float(ratio), kind, ("extend", big, tot)
-        if self.area[sml] < (GROWTH - 1.0) * self.area[big]:
-            return None  # the union's fit would be about the larger's, which does not extend
+        if not self._worth_fitting(big, sml):
+            return None
         return self._fit_union(x, y)
+
+    def _worth_fitting(self, big, sml):
+        """Whether the union of `big` and the smaller `sml`, which does not
+        lie on `big`'s surface, is fitted: when their sizes are comparable
+        (the smaller at least ``GROWTH - 1`` of the larger's area). Otherwise
+        the union's fit would be about the larger's own, which does not
+        extend."""
+        return self.area[sml] >= (GROWTH - 1.0) * self.area[big]
 
     def merge(self, a, b, c, kind, payload):
         """Region c = a + b, with the candidate's surface; fitted again when

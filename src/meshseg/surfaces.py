@@ -402,16 +402,18 @@ class SurfaceMesh:
         sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
         return full, sample, ebar, shape
 
-    def fit_kind(self, kind, prep, first=False):
+    def fit_kind(self, kind, prep, first=False, screen_all=False):
         """(parameters, measures on the sample) of one kind, or (None, None).
 
         `first`: a first fit (`first_fits`, made before the noise is known),
-        whose Huber scale is floored at `floor` alone."""
+        whose Huber scale is floored at `floor` alone. `screen_all`: screen
+        the closed-form estimates of cylinders and spheres too (as those of
+        cones and tori always are)."""
         (fidx, vid, _, _, _), (sf, svid, sw, snrm, stri) = prep[:2]
         if kind != "plane" and (fidx.shape[0] <= 2 or vid.shape[0] < N_PARAMETERS[kind] + 1):
             return None, None
         screen = None
-        if kind in ("cone", "torus"):
+        if kind in ("cone", "torus") or (screen_all and kind != "plane"):
             screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * self.turn(snrm, stri))
         floor = self.floor if first else self.floor + self.noise
         par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=floor, screen=screen)
@@ -435,7 +437,7 @@ class SurfaceMesh:
             out[kind] = self.fit_kind(kind, prep, first=True)
         return out
 
-    def select(self, fidx, kinds=KINDS, cache=None, force_small=True):
+    def select(self, fidx, kinds=KINDS, cache=None, force_small=True, screen_all=False):
         """(kind, parameters, rms_d, max_d, rms_angle_rad, ratio) of the faces `fidx`.
 
         The first kind of `kinds` within tolerance, else ("freeform", the
@@ -453,7 +455,7 @@ class SurfaceMesh:
                 par, m = cache[kind]
             else:
                 first = cache is not None and cache.get("_first") and kind in FIRST_KINDS
-                par, m = self.fit_kind(kind, prep, first=bool(first))
+                par, m = self.fit_kind(kind, prep, first=bool(first), screen_all=screen_all)
             if par is None:
                 continue
             ratio = self.ratio(n, shape, *m)
