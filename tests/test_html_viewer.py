@@ -167,3 +167,19 @@ def test_repr_html_is_an_escaped_iframe():
     assert out.startswith("<iframe srcdoc=\"") and out.endswith("</iframe>")
     inner = out[len("<iframe srcdoc=\""):].split("\"", 1)[0]
     assert "<" not in inner and "&lt;!DOCTYPE html&gt;" in inner
+
+
+def test_surfaces_go_in_the_page_data_only_when_the_segmentation_has_them():
+    m = trimesh.creation.cylinder(radius=1.5, height=2.0, sections=24)
+    seg = meshseg.segment(m.vertices, m.faces, **meshseg.PRESETS["cad"])
+    meta, a = _parts(html_viewer.html_document(m.vertices, m.faces, seg))
+    surf = meta["surfaces"]
+    assert surf["stage"] == "surface_merging" == meta["stages"][-1]["name"]
+    assert surf["kinds"] == seg.surfaces.kind.tolist()
+    r = seg.surfaces.kind.tolist().index("cylinder")
+    assert surf["parameters"][r]["radius"] == pytest.approx(1.5, rel=1e-6)
+    np.testing.assert_array_equal(a["labels_surface_merging"], seg.labels)
+    paper = meshseg.segment(m.vertices, m.faces)
+    assert "surfaces" not in _parts(html_viewer.html_document(m.vertices, m.faces, paper))[0]
+    paper.surfaces  # computed: now it has them
+    assert _parts(html_viewer.html_document(m.vertices, m.faces, paper))[0]["surfaces"]["stage"] == "boundary_trimming"

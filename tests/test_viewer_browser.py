@@ -413,3 +413,44 @@ def test_a_single_triangle(browser, tmp_path):
         assert pg.errors == [] and pg.requests == []
     finally:
         pg.close()
+
+
+def test_hover_shows_the_surface_kind(browser, tmp_path):
+    m = trimesh.creation.cylinder(radius=1.5, height=2.0, sections=24)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    seg = meshseg.segment(v, f, **meshseg.PRESETS["cad"])
+    kinds = seg.surfaces.kind.tolist()
+    assert sorted(kinds) == ["cylinder", "plane", "plane"]
+    pg = Page(browser, _write(tmp_path, "can.html", v, f, seg))
+    try:
+        assert pg.js("meshsegViewer.stage()") == "surface_merging"
+        got = [pg.js(f"meshsegViewer.surfaceOf({r})") for r in range(len(kinds))]
+        side = kinds.index("cylinder")
+        assert got[side] == "cylinder (radius 1.5000)"
+        assert [g for r, g in enumerate(got) if r != side] == ["plane", "plane"]
+        assert pg.js("meshsegViewer.setStage('triangle_merging')") == seg.stage_region_counts["triangle_merging"]
+        assert pg.js("meshsegViewer.surfaceOf(0)") is None  # the surfaces are the final regions'
+        pg.js("meshsegViewer.setStage('surface_merging')")
+        pg.js("meshsegViewer.setView([1, 0, 0.2])")
+        pg.js("meshsegViewer.drawn()")
+        # hover a point of the side and of a cap: the information names their kinds
+        box_ = pg.page.locator("canvas").bounding_box()
+        for point in ([1.5, 0.0, 0.0], [0.8, 0.0, 1.0]):
+            c = pg.js("p => meshsegViewer.project(p)", point)
+            region = pg.js(f"meshsegViewer.regionAt({c[0]}, {c[1]})")
+            assert region >= 0
+            pg.page.mouse.move(box_["x"] + c[0], box_["y"] + c[1])
+            wait_until(pg.page, f"document.querySelector('.ms-info').textContent.startsWith('region{region}')", 30000)
+            text = pg.page.inner_text(".ms-info")
+            assert f"surface\t{got[region]}" in text
+        assert pg.errors == [] and pg.requests == []
+    finally:
+        pg.close()
+    # without surfaces the page has no surface row
+    paper = meshseg.segment(v, f)
+    pg = Page(browser, _write(tmp_path, "paper.html", v, f, paper))
+    try:
+        assert pg.js("meshsegViewer.surfaceOf(0)") is None
+        assert "surface" not in pg.js("JSON.stringify(meshsegViewer.describe(0))")
+    finally:
+        pg.close()

@@ -40,6 +40,7 @@ import base64
 import functools
 import html
 import json
+import math
 import os
 import zlib
 from importlib import resources
@@ -52,7 +53,7 @@ from .io import atomic_write
 __all__ = ["html_document", "write_html", "iframe_html", "show", "VIEWER_STAGES"]
 
 #: Stage names the page's stage selector and ``setStage`` accept.
-VIEWER_STAGES = ("input", "triangle_merging", "region_merging", "boundary_trimming")
+VIEWER_STAGES = ("input", "triangle_merging", "region_merging", "boundary_trimming", "surface_merging")
 
 _COMPRESS_LEVEL = 1  # zlib level: level 6 saves a few percent, in triple the time
 
@@ -137,6 +138,27 @@ def _encode_triangles(flat, n):
         out[o] = code
         o += 1
     return order[:nxt].copy(), newid, out[:o].copy()
+
+
+def _surfaces_meta(seg, final):
+    """The final regions' surfaces for the page, when the segmentation has
+    them (surface merging ran, or `Segmentation.surfaces` was computed):
+    each region's kind and its sizes (radii, the cone's half-angle in
+    degrees), shown on hover. None otherwise."""
+    if seg.surface_merges is None and "surfaces" not in seg.__dict__:
+        return None
+    s = seg.surfaces
+    params = []
+    for r in range(len(s)):
+        par = s.parameters(r)
+        out = {}
+        for key in ("radius", "major_radius", "minor_radius"):
+            if key in par:
+                out[key] = _finite(float(par[key]))
+        if "half_angle" in par:
+            out["half_angle_deg"] = _finite(math.degrees(float(par["half_angle"])))
+        params.append(out)
+    return {"stage": final, "kinds": [str(k) for k in s.kind], "parameters": params}
 
 
 def html_document(vertices, faces, segmentation, *, title=None):
@@ -231,6 +253,9 @@ def html_document(vertices, faces, segmentation, *, title=None):
         "unoriented": bool(seg.parameters.get("unoriented", False)),
         "arrays": meta_arrays,
     }
+    surfaces = _surfaces_meta(seg, final)
+    if surfaces is not None:
+        meta["surfaces"] = surfaces
     heading = "meshseg" + (f": {meta['title']}" if meta["title"] else "")
     parts = [
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n",

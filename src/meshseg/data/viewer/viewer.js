@@ -25,6 +25,9 @@
  *   meshsegViewer.project([x,y,z])  canvas pixel of a point of the mesh
  *   meshsegViewer.regionColors()    the shown stage's colours, [[r,g,b],...]
  *   meshsegViewer.setView(dir)      look at the mesh from direction dir
+ *   meshsegViewer.surfaceOf(r)      the surface text the region information
+ *                                   shows for region r (its kind and sizes),
+ *                                   or null (no surfaces, or another stage)
  *   meshsegViewer.drawn()           a promise resolved once the page has
  *                                   drawn its latest change (it draws
  *                                   once per animation frame)
@@ -39,6 +42,7 @@
     triangle_merging: "stage 1: triangle merging",
     region_merging: "stage 2: region merging",
     boundary_trimming: "stage 3: boundary trimming",
+    surface_merging: "stage 4: surface merging",
   };
   const BACKGROUND = 0xf4f4f4;
 
@@ -181,6 +185,19 @@
 
     // ------------------------------------------------ stage states
     const stageNames = ["input"].concat(meta.stages.map((s) => s.name));
+    // the fitted surface of every final region (meta.surfaces, when written)
+    const surf = meta.surfaces || null;
+    function surfaceText(r) {
+      if (!surf || stage !== surf.stage || !(r >= 0 && r < surf.kinds.length)) return null;
+      const kind = String(surf.kinds[r]);
+      const p = surf.parameters[r] || {};
+      const fmt = (x) => (typeof x === "number" ? x.toPrecision(5) : "-");
+      const bits = [];
+      for (const key of ["radius", "major_radius", "minor_radius", "half_angle_deg"]) {
+        if (key in p) bits.push(key.replace(/_/g, " ") + " " + fmt(p[key]));
+      }
+      return bits.length ? kind + " (" + bits.join(", ") + ")" : kind;
+    }
     const hasMerges = "merges" in A;
     const base = A.labels_triangle_merging;
     const k1 = meta.stages[0].regions;
@@ -541,6 +558,8 @@
         ["largest deviation", d.max_deviation === null ? "-" : d.max_deviation.toFixed(2) + "\u00b0"],
         ["neighbours", stage === "input" ? "-" : listed(d.neighbours)],
       ];
+      const st = surfaceText(r);
+      if (st !== null) rows.splice(1, 0, ["surface", st]);
       const t = el("table", info);
       for (const [k, v] of rows) { const row = el("tr", t); el("th", row, k); el("td", row, v); }
     }
@@ -582,6 +601,7 @@
         return out;
       },
       describe: (r) => describe(r),
+      surfaceOf: (r) => surfaceText(r),
     };
     document.body.dataset.ready = "1";
   }
