@@ -94,7 +94,7 @@ def section(args, log, q):
         clean_ok.append(ok)
         seg_rows.append([name, "clean", 1, nt, s.n_regions, f"{100 * cnt:.1f}%", q.pct(ri), q.pct(ri),
                          s.surfaces.summary(), f"{sec:.2f}", "yes" if ok else "**no**"])
-        log(f"surfaces clean {name}")
+        log(f"surfaces clean {name}: {' | '.join(map(str, seg_rows[-1]))}")
         if name.startswith("mfcad/"):
             continue  # 72-100 triangles: the remesh of section 2 is not made for them here
         v, f, idx, used, _ = q.faithful_remesh(v0, f0, target)
@@ -130,7 +130,7 @@ def section(args, log, q):
                              "yes" if ok else "**no**"])
             targets.append((name, f"CAD preset, X = {x:g}: count within 10%, RI error <= 1%", ok,
                             f"{np.mean(ns):.1f} vs {nt}, RI max {q.pct(max(ris))}"))
-            log(f"surfaces noisy {name} X={x:g}")
+            log(f"surfaces noisy {name} X={x:g}: {' | '.join(map(str, seg_rows[-1]))}")
     mean_ok = float(np.mean(clean_ri)) <= 0.001
     text = [
         TITLE,

@@ -245,32 +245,35 @@ class _State:
             out.append((float(ratio[i]), int(min(a[i], b[i])), int(max(a[i], b[i])), self.surface[r][0],
                         ("extend", r, tot[pos[i]])))
         # the others: the union fitted, its plane first for all at once
-        rest = np.flatnonzero(~(ratio <= 1.0))
-        if rest.size:
-            lo, hi = np.minimum(a[rest], b[rest]), np.maximum(a[rest], b[rest])
-            fl = [np.concatenate([self.faces[x], self.faces[y]]) for x, y in zip(lo.tolist(), hi.tolist())]
+        rest = [i for i in np.flatnonzero(~(ratio <= 1.0)).tolist()
+                if self._worth_fitting(int(big[i]), int(sml[i]))]
+        lo = np.minimum(a, b)
+        hi = np.maximum(a, b)
+        # small unions: their planes at once; the others one by one
+        nsum = g.counts[a] + g.counts[b]
+        batch = [i for i in rest if nsum[i] <= MAX_FIT_POINTS]
+        single = [i for i in rest if nsum[i] > MAX_FIT_POINTS]
+        if batch:
+            fl = [np.concatenate([self.faces[int(lo[i])], self.faces[int(hi[i])]]) for i in batch]
             sizes = np.array([f.shape[0] for f in fl])
             foff = np.concatenate([[0], np.cumsum(sizes)])
             ug = gather_many(mesh, np.concatenate(fl), foff)
-            cand = np.flatnonzero(ug.counts <= MAX_FIT_POINTS)
-            ok = np.zeros(rest.size, dtype=bool)
-            if cand.size:
-                hit, normals, offsets, _, q = small_planes(mesh, ug, cand, force_small=False, first=False)
-                for j, i in enumerate(cand.tolist()):
-                    if hit[j]:
-                        ok[i] = True
-                        par = {"normal": normals[j], "offset": float(offsets[j])}
-                        out.append((float(q[j]), int(lo[i]), int(hi[i]), "plane", ("fit", par)))
-            for i in np.flatnonzero(~ok).tolist():
+            hit, normals, offsets, _, q = small_planes(mesh, ug, np.arange(len(batch)), force_small=False,
+                                                      first=False)
+            for j, i in enumerate(batch):
                 x, y = int(lo[i]), int(hi[i])
-                if not self._worth_fitting(*((x, y) if self.area[x] >= self.area[y] else (y, x))):
-                    continue
-                if sizes[i] <= 2 and ug.counts[i] <= MAX_FIT_POINTS:
+                if hit[j]:
+                    par = {"normal": normals[j], "offset": float(offsets[j])}
+                    out.append((float(q[j]), x, y, "plane", ("fit", par)))
+                elif sizes[j] <= 2:
                     self.failed.add((x, y))  # two faces: only a plane could fit
-                    continue
-                got = self._fit_union(x, y)
-                if got is not None:
-                    out.append((got[0], x, y, got[1], got[2]))
+                else:
+                    single.append(i)
+        for i in sorted(single):
+            x, y = int(lo[i]), int(hi[i])
+            got = self._fit_union(x, y)
+            if got is not None:
+                out.append((got[0], x, y, got[1], got[2]))
         return out
 
     # -- fitting ------------------------------------------------------------
