@@ -2,10 +2,11 @@
 
 ``paper`` is the paper's setting, the defaults of `segment`. ``cad`` is
 the setting for CAD parts that needs no tuning (docs/ALGORITHM.md,
-section "Surfaces", S8-S10). It is made for tessellations (clean or with
+section "Surfaces", S8-S13). It is made for tessellations (clean or with
 noise well below the tessellation's own facets): on a noisy fine remesh,
-stage 1 at 10 degrees leaves tens of thousands of tiny regions, and surface
-merging from them is slow (QUALITY.md section 6 says how slow).
+stage 1 at 10 degrees leaves tens of thousands of tiny regions, which
+surface merging takes minutes to merge, and not into the part's surfaces
+(QUALITY.md section 6).
 
 * stage 1 alone with LSC on and ``tri_angle=10``: regions within 10
   degrees, so a plane and a cylinder meeting at a few degrees, or two

@@ -12,6 +12,19 @@ normals. The tolerances are derived once, from the noise measured on the
 starting regions, so the result does not depend on the order of merges
 beyond the greedy order itself.
 
+Incremental (docs/ALGORITHM.md, S12-S13). Every live region keeps its
+surface and the additive sums of its measures against it
+(`meshseg.surface_measures.sums`). A pair is scored by extending the larger
+region's surface over the smaller (the union's measures are the larger's
+sums plus the smaller's against that surface: the cost of the smaller
+alone); only when that is outside tolerance, the two are of comparable
+size (the smaller at least ``GROWTH - 1`` of the larger's area) and the
+same two fits have not failed together before is the union fitted
+(`SurfaceMesh.select`). A merged region is fitted again once it has grown
+by ``GROWTH`` since its last fit. With measured noise, a union takes a kind
+of p parameters only with ``SUPPORT * p`` vertices or more (the plane
+any), and closed-form cylinders and spheres are screened before iterating.
+
 Each merge is recorded (`SurfaceMerges`): the two regions, the new region
 id (``k, k + 1, ...`` after the ``k`` starting regions), the kind and the
 fit ratio, so that `SurfaceMerges.labels_at` replays any prefix.
