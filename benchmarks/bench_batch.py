@@ -8,6 +8,10 @@ in one process run:
 * **loop**: a plain Python loop in this process of `read_mesh` + `segment`
   + the writers (``meshseg segment``'s own ``_segment_and_write``), after
   one file to load the kernels;
+* **2 loops**: the same loop in two fresh processes at once, the files
+  dealt biggest first to the less loaded one (timed once both have
+  loaded the kernels): what the two cores give this work without Dask,
+  the ceiling for 2 workers;
 * **1 worker** and **2 workers**: ``meshseg.batch`` on a local cluster of
   that many single-threaded worker processes (started beforehand; its
   start-up time is printed apart), including the batch's warm-ups,
@@ -107,6 +111,37 @@ def plain_loop(files, outdir):
         cli_commands._segment_and_write(ns, cli._Status(False))
 
 
+def two_loops(files, outdir, sizes):
+    """`plain_loop` in two fresh processes at once, the files dealt biggest first to the
+    less loaded one: what two cores give this work without Dask, the ceiling of 2 workers."""
+    import multiprocessing as mp
+
+    halves, load = ([], []), [0, 0]
+    for path in sorted(files, key=lambda p: -sizes[p]):
+        k = 0 if load[0] <= load[1] else 1
+        halves[k].append(path)
+        load[k] += sizes[path]
+    ctx = mp.get_context("spawn")
+    ready = ctx.Barrier(3)
+    procs = [ctx.Process(target=_loop_process, args=(h, os.path.join(outdir, str(i)), ready))
+             for i, h in enumerate(halves)]
+    for p in procs:
+        p.start()
+    ready.wait()  # both have imported meshseg and loaded the kernels
+    t0 = time.perf_counter()
+    for p in procs:
+        p.join()
+    if any(p.exitcode for p in procs):
+        raise RuntimeError("a loop process failed")
+    return time.perf_counter() - t0
+
+
+def _loop_process(files, outdir, ready):
+    plain_loop(files[-1:], outdir + "-warm")  # load the kernels before the clock starts
+    ready.wait()
+    plain_loop(files, outdir)
+
+
 def files_of(root):
     return sorted(str(p) for p in pathlib.Path(root).rglob("*") if p.is_file())
 
@@ -165,7 +200,8 @@ def main(argv=None):
         src = os.path.join(tmp, "in")
         triangles = make_dataset(src, args.files)
         files = files_of(src)
-        sizes = sorted(meshseg.read_mesh(f).n_faces for f in files)
+        size_of = {f: meshseg.read_mesh(f).n_faces for f in files}
+        sizes = sorted(size_of.values())
         print(f"{len(files)} files, {triangles:,} triangles (median {sizes[len(sizes) // 2]:,}, "
               f"largest {sizes[-1]:,}); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         plain_loop(files[:1], os.path.join(tmp, "warm"))  # this process's kernels
@@ -174,11 +210,13 @@ def main(argv=None):
             print(f"local cluster of {n} worker(s) started in {start:.1f} s (not counted below)")
         best = {}
         for r in range(args.rounds):
-            for name in ("loop", "1 worker", "2 workers"):
+            for name in ("loop", "2 loops", "1 worker", "2 workers"):
                 out = os.path.join(tmp, f"out-{r}-{name.replace(' ', '')}")
                 t0 = time.perf_counter()
                 if name == "loop":
                     plain_loop(files, out)
+                elif name == "2 loops":
+                    t0 = time.perf_counter() - two_loops(files, out, size_of)
                 else:
                     s = meshseg.batch(src, out, client=clusters[int(name[0])][1])
                     assert s["ok"] == len(files), s["failed"][:3]
@@ -190,8 +228,10 @@ def main(argv=None):
             client.close()
             c.close()
         print()
-        print(f"fastest: loop {best['loop']:.2f} s, 1 worker {best['1 worker']:.2f} s, "
-              f"2 workers {best['2 workers']:.2f} s")
+        print(f"fastest: loop {best['loop']:.2f} s, 2 loops {best['2 loops']:.2f} s, "
+              f"1 worker {best['1 worker']:.2f} s, 2 workers {best['2 workers']:.2f} s")
+        print(f"2 loops / loop throughput:       {best['loop'] / best['2 loops']:.2f}x "
+              "(what two cores give this work without Dask)")
         print(f"2 workers / 1 worker throughput: {best['1 worker'] / best['2 workers']:.2f}x (target >= 1.7)")
         print(f"1 worker / loop time:            {best['1 worker'] / best['loop']:.2f}x (target <= 1.2)")
         print(f"load average after: {os.getloadavg()[0]:.1f}")

@@ -25,13 +25,15 @@ things no task retry can:
 
 **Compiled kernels.** Before a worker gets files it runs `warm_up`: the
 whole per-file path (read, segment, write, with the batch's options) on a
-small built-in mesh. The first warm-up runs on one worker alone, so on a
-machine with an empty numba cache the kernels are compiled once, by that
-worker, and written to the cache (``NUMBA_CACHE_DIR``, or ``__pycache__``
-beside the package, which every process of a machine shares); then every
-other worker runs its warm-up and loads them from the cache, once. Each
-record's ``compiled`` field counts the kernels its file compiled (0 when
-the warm-up covered them).
+small built-in mesh. Every worker warms up as soon as it joins. On a
+machine with an empty numba cache the kernels are still compiled once:
+numba's cache (``NUMBA_CACHE_DIR``, or ``__pycache__`` beside the package)
+is shared by every process of the machine, and `meshseg._jit` compiles a
+kernel under a file lock, so a worker that needs a kernel another worker
+is compiling waits for it and loads it from the cache. Warming up one
+worker alone first would leave the others idle for the seconds a warm-up
+takes even when the cache is full. Each record's ``compiled`` field
+counts the kernels its file compiled (0 when the warm-up covered them).
 """
 
 from __future__ import annotations
@@ -313,7 +315,6 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
     replacing = []      # the threads replacing them
     warm_ups = []       # {worker, compiled, seconds} of every finished warm-up
     seen_workers = set()
-    first_warm_done = False
     warm_deaths = 0
     next_info = 0.0
     workerless_since = None
@@ -380,7 +381,6 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                 if info.get("memory_limit"):
                     w.memory_limit = info["memory_limit"]
                 w.state = "ready"
-                first_warm_done = True
             elif fut.status == "error":
                 exc = fut.exception()
                 if isinstance(exc, KilledWorker) or w.id in restarting:
@@ -430,16 +430,14 @@ def run_jobs(client, options, jobs, *, timeout=None, on_result, on_idle=None, po
                     t = threading.Thread(target=_replace_worker, args=(client, w.address), daemon=True)
                     t.start()
                     replacing.append(t)
-        # 4. warm-ups: one worker alone first (it compiles), then all the others
+        # 4. warm-ups: every new worker at once (the compile lock makes one of them compile)
         for w in workers.values():
-            if w.state != "new" or (not first_warm_done and warming):
+            if w.state != "new":
                 continue
             fut = client.submit(warm_up, options, key=f"meshseg-warm-up-{uuid.uuid4().hex}",
                                 workers=[w.address], allow_other_workers=False, pure=False)
             warming[fut.key] = (w, fut)
             w.state = "warming"
-            if not first_warm_done:
-                break
         # 5. hand out files
         for w in workers.values():
             while queue and w.state == "ready" and len(w.running) < (1 + PREFETCH) * w.nthreads:
