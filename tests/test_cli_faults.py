@@ -270,6 +270,39 @@ def test_ctrl_c_inside_a_kernel_is_a_quiet_exit_130(tmp_path):
     assert not out.exists() or leftovers(out) == [] and not any(out.iterdir())
 
 
+def _maps(pid):
+    try:
+        with open(f"/proc/{pid}/maps") as fh:
+            return fh.read()
+    except OSError:
+        return ""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="needs Linux's /proc to see the imports")
+def test_ctrl_c_while_the_command_imports_numba_is_a_quiet_exit_130(tmp_path):
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "meshseg", "demo", "-o", os.fspath(out)],
+                         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while "llvmlite" not in _maps(p.pid) and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)
+    assert p.poll() is None, "the command ended before it loaded numba"
+    p.send_signal(signal.SIGINT)  # numba is being imported: its library is loaded, the command not started
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stderr
+    assert stdout == b""
+    assert b"Traceback" not in stderr and b"Interrupt" not in stderr and b"error" not in stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_the_package_imports_nothing_heavy_until_used():
+    code = ("import sys, meshseg, meshseg.cli; heavy = [m for m in ('numpy', 'numba', 'trimesh') if m in sys.modules]; "
+            "print(heavy); print(meshseg.segment.__module__, meshseg.simplify.__module__, meshseg.__version__ != '')")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["[]", "meshseg.pipeline meshseg.simplify True"]
+
+
 def test_closed_stdout_still_writes_the_files_and_exits_0(tmp_path):
     def close_stdout():
         os.close(1)

@@ -148,13 +148,13 @@ def test_no_writable_cache_location_warns_and_still_runs(tmp_path):
         "with warnings.catch_warnings(record=True) as w:\n"
         "    warnings.simplefilter('always')\n"
         "    import meshseg\n"
+        "    m = meshseg.read_mesh(%r)\n"  # the first use loads the kernels' modules
         "assert meshseg.__file__.startswith(%r), meshseg.__file__\n"
         "from meshseg._jit import MeshsegWarning\n"
         "ours = [x for x in w if issubclass(x.category, MeshsegWarning)]\n"
         "print(len(ours), str(ours[0].message) if ours else '')\n"
-        "m = meshseg.read_mesh(%r)\n"
         "print(m.n_faces, m.vertices.shape[0])\n"
-    ) % (str(pkg), str(obj))
+    ) % (str(obj), str(pkg))
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     first, second = done.stdout.splitlines()

@@ -159,11 +159,11 @@ def _dispatchers():
     import numba
 
     from meshseg import (adjacency, boundary_trimming, geometry, io, labels, metrics, normal_filter, pipeline,
-                         region_merging, stats, triangle_merging)
+                         region_merging, shape_constraint, stats, triangle_merging)
 
     out = {}
     for mod in (adjacency, boundary_trimming, geometry, io, labels, metrics, normal_filter, pipeline,
-                region_merging, stats, triangle_merging):
+                region_merging, shape_constraint, stats, triangle_merging):
         for name, obj in vars(mod).items():
             if isinstance(obj, numba.core.registry.CPUDispatcher):
                 out[f"{mod.__name__}.{name}"] = obj

@@ -21,7 +21,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import naive
-import meshseg.triangle_merging as tm
+import meshseg.shape_constraint as tm
+import meshseg.triangle_merging as stage1
 from meshseg.adjacency import build_topology
 from meshseg.geometry import face_geometry
 from meshseg.labels import relabel_first_appearance
@@ -156,6 +157,6 @@ def test_angle_order_is_a_stable_sort_on_decreasing_dot(seed, n, cluster):
         rng.shuffle(dots)
     dots[rng.random(dots.shape[0]) < 0.05] = 0.0
     pairs = np.stack([np.arange(dots.shape[0]), np.arange(dots.shape[0])[::-1]], 1).astype(np.int32)
-    got = tm._pairs_in_angle_order(pairs, dots)
+    got = stage1._pairs_in_angle_order(pairs, dots)
     want = pairs[np.argsort(-dots, kind="stable")]
     np.testing.assert_array_equal(got, want)

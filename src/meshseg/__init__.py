@@ -10,22 +10,79 @@ constraint, iterative region merging and boundary trimming.
 6
 """
 
-from importlib.metadata import PackageNotFoundError, version
+import importlib
+import os
+import sys
+import types
 
-from .batching import batch
-from .io import Mesh, ReadError, read_labels, read_mesh, weld_vertices, write_labels
-from .normal_filter import filter_normals
-from .pipeline import STAGES, Segmentation, segment
-from .presets import PRESETS
-from .region_merging import RegionHierarchy
-from .simplify import Simplification, simplify
-from .html_viewer import show
-from .surfaces import Surfaces, fit_surfaces
+# The names of the package, each loaded from its module on first use (PEP 562):
+# ``import meshseg`` itself loads nothing (not even numpy), so ``meshseg --help``
+# answers at once and the command handles Ctrl-C from its first moment.
+_EXPORTS = {
+    "batch": "batching",
+    "Mesh": "io",
+    "ReadError": "io",
+    "read_labels": "io",
+    "read_mesh": "io",
+    "weld_vertices": "io",
+    "write_labels": "io",
+    "filter_normals": "normal_filter",
+    "STAGES": "pipeline",
+    "Segmentation": "pipeline",
+    "segment": "pipeline",
+    "PRESETS": "presets",
+    "RegionHierarchy": "region_merging",
+    "Simplification": "simplify",
+    "simplify": "simplify",
+    "show": "html_viewer",
+    "Surfaces": "surfaces",
+    "fit_surfaces": "surfaces",
+}
 
-try:
-    __version__ = version("meshseg")
-except PackageNotFoundError:  # running from a source tree without installing
-    __version__ = "0.0.0+unknown"
+
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("meshseg")
+    except PackageNotFoundError:  # running from a source tree without installing
+        return "0.0.0+unknown"
+
+
+def __getattr__(name):
+    if name == "__version__":
+        value = globals()["__version__"] = _version()
+        return value
+    module = _EXPORTS.get(name)
+    if module is not None:
+        value = getattr(importlib.import_module(f".{module}", __name__), name)
+        globals()[name] = value
+        return value
+    if not name.startswith("__") and os.path.exists(os.path.join(os.path.dirname(__file__), f"{name}.py")):
+        return importlib.import_module(f".{name}", __name__)  # a submodule: meshseg.io, ...
+    raise AttributeError(f"module 'meshseg' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+class _Package(types.ModuleType):
+    """The package's module type: ``meshseg.simplify`` stays the function.
+
+    Importing a submodule binds its name on the package; for ``simplify``,
+    a module and the function it defines, the name keeps the function (the
+    module is ``sys.modules["meshseg.simplify"]``).
+    """
+
+    def __setattr__(self, name, value):
+        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == name:
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __all__ = [
     "Mesh",

@@ -26,7 +26,6 @@ from __future__ import annotations
 import json
 import os
 
-from .io import atomic_write
 
 __all__ = ["LEDGER_NAME", "SUMMARY_NAME", "STATUSES", "Ledger", "read_ledger", "last_records"]
 
@@ -84,6 +83,8 @@ class Ledger:
         rewrite leaves the previous ledger whole.
         """
         path = os.path.join(outdir, LEDGER_NAME)
+        from .io import atomic_write
+
         with atomic_write(path, text=True) as fh:
             for rec in keep:
                 fh.write(_line(rec))
