@@ -1,5 +1,5 @@
 #!/bin/sh
-# Builds benchmarks/peers/cgal_segment from cgal_segment.cpp.
+# Builds benchmarks/peers/cgal_segment, cgal_vsa_mesh and cgal_shapes from their .cpp files.
 # Needs Debian's libcgal-dev (CGAL 5.5, header-only) and libeigen3-dev:
 #   apt-get install -y libcgal-dev libeigen3-dev
 # CXX and CXXFLAGS may be overridden from the environment.
@@ -27,3 +27,7 @@ echo "built $here/cgal_segment"
 "$CXX" -std=c++17 $CXXFLAGS -DCGAL_EIGEN3_ENABLED -I"$EIGEN" \
     -o "$here/cgal_vsa_mesh" "$here/cgal_vsa_mesh.cpp" -lgmp -lmpfr
 echo "built $here/cgal_vsa_mesh"
+# shellcheck disable=SC2086
+"$CXX" -std=c++17 $CXXFLAGS -DCGAL_EIGEN3_ENABLED -I"$EIGEN" \
+    -o "$here/cgal_shapes" "$here/cgal_shapes.cpp" -lgmp -lmpfr
+echo "built $here/cgal_shapes"
