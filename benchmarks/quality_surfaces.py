@@ -38,6 +38,7 @@ TITLE = "## 6. Fitted surfaces and the CAD preset"
 PRIMITIVES = ("plane", "cylinder", "cone", "sphere", "torus")
 SHAPES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "peers", "cgal_shapes")
 SHAPES_SEED = 0
+MESHSEG_LABEL = 'meshseg PRESETS["cad"]'
 # (column label, cgal_shapes arguments)
 PEERS = (("CGAL RANSAC (vertices)", ("ransac", "--points", "vertices")),
          ("CGAL RANSAC (centroids)", ("ransac", "--points", "centroids")),
@@ -164,9 +165,10 @@ def section(args, log, q):
         clean_ri.append(ri)
         ok = ri <= 0.005 and cnt <= 0.05
         clean_ok.append(ok)
+        kind = kind_share(v0, f0, s.surfaces.kind[s.labels], patch0, meta)
+        peer_tally.setdefault("clean", {}).setdefault(MESHSEG_LABEL, []).append((ri, kind, cnt, 0.0))
         seg_rows.append([name, "clean", 1, nt, s.n_regions, f"{100 * cnt:.1f}%", q.pct(ri), q.pct(ri),
-                         s.surfaces.summary(), f"{sec:.2f}", "yes" if ok else "**no**",
-                         f"{100 * kind_share(v0, f0, s.surfaces.kind[s.labels], patch0, meta):.2f}%",
+                         s.surfaces.summary(), f"{sec:.2f}", "yes" if ok else "**no**", f"{100 * kind:.2f}%",
                          *peer_cells(q, v0, f0, surf0, patch0, meta, peer_tally.setdefault("clean", {}))])
         log(f"surfaces clean {name}")
         if name.startswith("mfcad/"):
@@ -202,6 +204,8 @@ def section(args, log, q):
             vn = q.add_noise(v, f, x, 0)
             cnt = abs(np.mean(ns) - nt) / nt
             ok = cnt <= 0.10 and max(ris) <= 0.01
+            peer_tally.setdefault(f"X = {x:g}", {}).setdefault(MESHSEG_LABEL, []).append(
+                (np.mean(ris), np.mean(kinds), cnt, 0.0))
             seg_rows.append([name, f"remeshed, X = {x:g}", len(ns), nt, f"{np.mean(ns):.1f}", f"{100 * cnt:.1f}%",
                              q.pct(np.mean(ris)), q.pct(max(ris)), summ, f"{np.mean(secs):.2f}",
                              "yes" if ok else "**no**", f"{100 * np.mean(kinds):.2f}%",
@@ -267,7 +271,12 @@ def peers_text():
         "the face centroids (`Point_set::Least_squares_cylinder_fit_region`, `..._sphere_fit_region`), larger "
         "area first. Faces no shape takes are unassigned: each is a region of its own for the Rand index and "
         "counts as a wrong kind; *regions* counts the shapes only. Seconds: the CGAL detection alone, timed by "
-        "the program."
+        "the program. RANSAC depends on its seed: over seeds 0-4 on the four larger clean parts, its RI error "
+        "moved by up to 1.9 points and its right-kind share by up to 46 points (abc, centroids: 4.5-50.1 %); "
+        "region growing shuffles only inside its cylinder fits (identical results for seeds 0-4 there). RANSAC's score is the number of inliers, with no "
+        "preference for the simpler kind: within epsilon, flat cones and tori take plane patches, and vertices on "
+        "sharp edges, whose normal averages two surfaces, fit no shape (on the MFCAD parts, every vertex lies on "
+        "a sharp edge)."
     )
 
 
@@ -277,13 +286,13 @@ def peers_summary(q, tally):
         return ""
     rows = []
     for group, methods in tally.items():
-        for label, _ in PEERS:
+        for label in (MESHSEG_LABEL, *(label for label, _ in PEERS)):
             r = np.array(methods.get(label, []), dtype=float).reshape(-1, 4)
             if len(r):
                 rows.append([group, label, len(r), q.pct(r[:, 0].mean()), q.pct(r[:, 0].max()),
                              f"{100 * r[:, 1].mean():.2f}%", f"{100 * r[:, 2].mean():.1f}%",
                              f"{100 * r[:, 3].mean():.1f}%"])
-    return "CGAL peers, means over the rows above:\n\n" + q.table(
+    return "Means over the rows above (meshseg: the rows it was run on):\n\n" + q.table(
         ["cases", "method", "rows", "RI error mean", "RI error max", "right kind (area) mean", "count error mean",
          "unassigned area mean"], rows)
 
