@@ -310,8 +310,6 @@ void grow_points(const Item_range& items, Face_neighbors& nb, Region& region, So
       items, nb, region, sorting.seed_map());
   std::vector<std::vector<std::size_t>> regions;
   growing.detect(std::back_inserter(regions));
-  if (std::getenv("CGAL_SHAPES_DEBUG"))
-    for (auto& r : regions) std::cerr << kind << " region of " << r.size() << "\n";
   for (auto& r : regions) candidates.emplace_back(std::move(r), kind);
 }
 
