@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +161,33 @@ def test_no_writable_cache_location_warns_and_still_runs(tmp_path):
     first, second = done.stdout.splitlines()
     assert first.startswith("1 no writable cache location")
     assert second == "12 8"
+
+
+_COMPILE_ONE = """
+import os, sys, time
+from meshseg import _warmup, labels
+sig = [s for g, m, k, s in _warmup.KERNELS if (m, k) == ("labels", "_relabel_dense")][0]
+go = sys.argv[1]
+while not os.path.exists(go):
+    time.sleep(0.001)
+d = labels._relabel_dense
+d.compile(_warmup.argument_types(sig))
+print(sum(d.stats.cache_misses.values()), sum(d.stats.cache_hits.values()))
+"""
+
+
+def test_two_processes_that_need_a_kernel_at_once_compile_it_once(tmp_path):
+    """The per-kernel compile lock: the second process waits and loads the first one's kernel.
+
+    What a batch's workers, and the compile helper beside a run, rely on to
+    compile each kernel once on a new machine.
+    """
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), MESHSEG_COMPILE_HELPER="0")
+    go = tmp_path / "go"
+    procs = [subprocess.Popen([sys.executable, "-c", _COMPILE_ONE, str(go)], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    time.sleep(1.0)  # both have imported meshseg and wait for the signal
+    go.write_text("")
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err for _, err in outs]
+    assert sorted(out.split() for out, _ in outs) == [["0", "1"], ["1", "0"]]  # one compiled, one loaded
