@@ -432,9 +432,10 @@ def _exit_on_interrupt():
 
     def on_interrupt(signum, frame):
         try:
-            from .output_set import abandon_all
-
-            abandon_all()
+            # nothing is imported here: the signal may come in the middle of an import
+            output_set = sys.modules.get(f"{__package__}.output_set")
+            if output_set is not None:  # (no output set was begun without it)
+                output_set.abandon_all()
         finally:
             os._exit(130)
 
