@@ -190,6 +190,7 @@ def build_parser():
         help="largest plane-fit distance of a planar region and largest vertex move "
         "(default: from the mesh's measured noise, see docs/ALGORITHM.md)",
     )
+    _add_curved(p)
     p.set_defaults(handler=_commands._cmd_simplify)
 
     p = sub.add_parser(
@@ -286,6 +287,14 @@ def _resolve_segment_args(args):
             setattr(args, key, preset.get(key, val.value))
 
 
+def _add_curved(p, what=""):
+    p.add_argument(
+        "--curved", choices=("keep", "decimate"), default="keep",
+        help=f"non-planar regions{what}: keep their triangles, or decimate them within the "
+        "tolerance with their boundaries locked (default: keep)",
+    )
+
+
 def _add_segment_args(p, *, outputs=True):
     """The segment options; with `outputs`, also ``--outdir``, ``--format`` and ``--stages``."""
     from .presets import PRESETS
@@ -372,6 +381,7 @@ def _add_segment_args(p, *, outputs=True):
             "page), png (picture), surfaces (STEM.surfaces.csv: the fitted surface of every "
             "region), or all (all but surfaces) (default: seg,ply,json)",
         )
+        _add_curved(g, " (with --format simplified)")
         g.add_argument(
             "--stages", action="store_true",
             help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...; "

@@ -184,7 +184,7 @@ def _suffix(path):
 
 
 def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None,
-                       png_size=None, view=None, outputs=None):
+                       png_size=None, view=None, outputs=None, curved="keep"):
     """Write a segmentation to `path`, in the format its suffix names.
 
     Parameters
@@ -211,6 +211,8 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     outputs : list of dict, optional
         For the ``.json`` report: the sibling files of the set
         (`meshseg.output_set.OutputSet.manifest`).
+    curved : {"keep", "decimate"}
+        For a ``.simplified.ply``: `meshseg.simplify`'s `curved`.
 
     Raises
     ------
@@ -271,7 +273,7 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     elif suffix == ".npz":
         write_npz(path, segmentation)
     elif suffix == ".simplified.ply":
-        write_simplified(path, vertices, faces, segmentation)
+        write_simplified(path, vertices, faces, segmentation, curved=curved)
     elif suffix == ".surfaces.csv":
         write_surfaces_csv(path, segmentation.surfaces, segmentation.region_face_counts, segmentation.region_areas)
     else:
@@ -481,12 +483,12 @@ def write_mesh(path, vertices, faces, labels, *, region_pairs=None):
         )
 
 
-def write_simplified(path, vertices, faces, segmentation, *, tolerance=None):
-    """Write the planar simplification of a segmentation (`meshseg.simplify`)
-    with `write_mesh`; returns the `meshseg.Simplification`."""
+def write_simplified(path, vertices, faces, segmentation, *, tolerance=None, curved="keep"):
+    """Write the planar simplification of a segmentation (`meshseg.simplify`,
+    `curved` as there) with `write_mesh`; returns the `meshseg.Simplification`."""
     from .simplify import simplify
 
-    result = simplify(vertices, faces, segmentation, tolerance=tolerance)
+    result = simplify(vertices, faces, segmentation, tolerance=tolerance, curved=curved)
     write_mesh(path, result.vertices, result.faces, result.labels)
     return result
 

@@ -198,7 +198,7 @@ def _lsq_points(base, ids, regions, normals, offsets, n_points):
     return delta, lam[:, 0] >= MIN_EIGEN
 
 
-def simplify_regions(v, f, lab, topo, tolerance):
+def simplify_regions(v, f, lab, topo, tolerance, curved="keep"):
     """`meshseg.simplify` on validated input (labels of every face, any ids;
     `tolerance` None for the default)."""
     n = v.shape[0]
@@ -245,6 +245,12 @@ def simplify_regions(v, f, lab, topo, tolerance):
         level[newly & ~last] += 1
         simp &= ~last
     out_v, out_f, out_l, move = result[:4]
+    decimated, curved_distance = np.zeros(0, dtype=np.int64), 0.0
+    if curved == "decimate":
+        from meshseg.curved_decimation import decimate_curved
+
+        out_v, out_f, out_l, decimated, curved_distance = decimate_curved(
+            out_v, out_f, out_l, np.flatnonzero(present & ~planar & ~bad), tol, v, f, lab)
     return Simplification(
         vertices=out_v,
         faces=out_f,
@@ -257,6 +263,8 @@ def simplify_regions(v, f, lab, topo, tolerance):
         max_vertex_move=float(move),
         max_plane_distance=float(maxd[simp].max()) if simp.any() else 0.0,
         input_faces=int(m),
+        decimated=decimated,
+        max_curved_distance=float(curved_distance),
     )
 
 

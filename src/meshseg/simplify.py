@@ -39,11 +39,15 @@ simplification") states the rules; in short:
    then not at all (vertices unmoved); if it still fails it keeps its
    original triangles (counted in ``untriangulable``), its chains keep all
    their vertices, and the neighbours are triangulated again.
+6. **Curved regions** keep their triangles, or with ``curved="decimate"``
+   are decimated with their boundaries locked, within ``tolerance`` of
+   their input triangles (`meshseg.curved_decimation`); a region whose
+   decimation breaks a guarantee keeps its triangles.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from ._jit import njit
@@ -59,6 +63,8 @@ TOLERANCE_FLOOR = 1e-7
 PLANAR_RMS = 2.0
 """With the default tolerance, a planar region's root-mean-square plane distance
 is at most this many times the measured noise (or the floor)."""
+CURVED = ("keep", "decimate")
+"""The choices of ``simplify(..., curved=)``."""
 MIN_EIGEN = 0.0076
 """Plane-normal matrix eigenvalues below this (planes within ~5 degrees) leave the vertex free."""
 
@@ -88,6 +94,11 @@ class Simplification:
         Largest distance of an input vertex of a triangulated region to the
         region's plane.
     input_faces : int
+    decimated : (d,) int64
+        Curved regions decimated (``curved="decimate"``, rule 6).
+    max_curved_distance : float
+        Largest distance between a decimated region and its input triangles
+        (both ways).
     """
 
     vertices: np.ndarray
@@ -101,6 +112,8 @@ class Simplification:
     max_vertex_move: float
     max_plane_distance: float
     input_faces: int
+    decimated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    max_curved_distance: float = 0.0
 
     @property
     def n_untriangulable(self) -> int:
@@ -108,8 +121,8 @@ class Simplification:
 
     @property
     def max_distance(self) -> float:
-        """``max(max_vertex_move, max_plane_distance)``: the summary's distance."""
-        return max(self.max_vertex_move, self.max_plane_distance)
+        """``max(max_vertex_move, max_plane_distance, max_curved_distance)``: the summary's distance."""
+        return max(self.max_vertex_move, self.max_plane_distance, self.max_curved_distance)
 
     def __repr__(self) -> str:
         return (f"Simplification(faces {self.input_faces} -> {self.faces.shape[0]}, "
@@ -117,7 +130,8 @@ class Simplification:
                 f"untriangulable {self.n_untriangulable}, max_distance {self.max_distance:.3g})")
 
 
-def simplify(vertices, faces, labels=None, *, tolerance=None, topology=None, **segment_arguments):
+def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", topology=None,
+             **segment_arguments):
     """Planar simplification of a segmented mesh.
 
     Parameters
@@ -130,6 +144,10 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, topology=None, **s
     tolerance : float, optional
         Distance bound of rules 2-4 (see the module docstring); default from
         the mesh's measured noise.
+    curved : {"keep", "decimate"}
+        What happens to the non-planar regions: "keep" their triangles, or
+        "decimate" them within `tolerance` with their boundaries locked
+        (rule 6).
     topology : meshseg.adjacency.Topology, optional
         Precomputed `build_topology(faces, n)`.
     **segment_arguments
@@ -150,6 +168,8 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, topology=None, **s
     from meshseg.adjacency import build_topology
     from meshseg.pipeline import Segmentation, segment
 
+    if not isinstance(curved, str) or curved not in CURVED:
+        raise ValueError(f"`curved` must be one of {', '.join(CURVED)}, got {curved!r}")
     v, f = check_mesh(vertices, faces)
     if labels is None:
         labels = segment(v, f, **segment_arguments)
@@ -173,7 +193,7 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, topology=None, **s
             raise ValueError(f"`tolerance` must be a finite distance >= 0, got {tolerance}")
     from meshseg.planar_regions import simplify_regions
 
-    return simplify_regions(v, f, lab, topology, tolerance)
+    return simplify_regions(v, f, lab, topology, tolerance, curved=curved)
 
 
 def mesh_noise(vertices, faces, labels, *, topology=None):
