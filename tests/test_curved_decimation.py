@@ -197,18 +197,44 @@ def test_cli_curved_decimate_writes_files_that_read_back(capsys, tmp_path):
     assert_closed_oriented_manifold(light.faces)
 
 
+def test_cli_project_surfaces(capsys, tmp_path):
+    from meshseg.cli import main
+
+    v, f, _ = _noisy_cylinder()
+    src = tmp_path / "noisy.ply"
+    trimesh.Trimesh(v, f, process=False).export(src)
+    m = read_mesh(src)
+    ref = simplify(m.vertices, m.faces, segment(m.vertices, m.faces), project="surfaces")
+    out = tmp_path / "noisy.light.ply"
+    code = main(["simplify", str(src), "-o", str(out), "--project", "surfaces"])
+    text, err = capsys.readouterr()
+    assert code == 0, err
+    assert f"{ref.projected.size} projected" in text and ref.projected.size > 0
+    back = read_mesh(out)
+    assert back.n_faces == ref.faces.shape[0]
+    np.testing.assert_allclose(back.vertices, ref.vertices, atol=1e-6)
+    code = main(["segment", str(src), "-o", str(tmp_path / "seg"), "--format", "simplified",
+                 "--project", "surfaces"])
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    light = read_mesh(tmp_path / "seg" / "noisy.simplified.ply")
+    np.testing.assert_allclose(light.vertices, ref.vertices, atol=1e-6)
+
+
 # ---------------------------------------------------------------------------
 # Any input
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(small_meshes(), st.integers(0, 2**32 - 1), st.sampled_from([None, 0.01, 0.3]))
-def test_decimate_any_mesh_keeps_every_region_and_closedness(mesh, seed, tol):
+@given(small_meshes(), st.integers(0, 2**32 - 1), st.sampled_from([None, 0.01, 0.3]),
+       st.sampled_from(["planes", "surfaces"]))
+def test_decimate_any_mesh_keeps_every_region_and_closedness(mesh, seed, tol, project):
     v, f = mesh
     rng = np.random.default_rng(seed)
     lab = segment(v, f).labels if rng.random() < 0.5 else rng.integers(0, 4, len(f))
-    res = simplify(v, f, lab, tolerance=tol, curved="decimate")
-    keep = simplify(v, f, lab, tolerance=tol)
+    res = simplify(v, f, lab, tolerance=tol, curved="decimate", project=project)
+    keep = simplify(v, f, lab, tolerance=tol, project=project)
+    assert res.max_vertex_move <= res.tolerance * (1 + 1e-9) + 1e-15
     assert set(np.unique(res.labels)) == set(np.unique(lab))
     assert res.faces.min() >= 0 and res.faces.max() < len(res.vertices)
     assert res.max_curved_distance <= res.tolerance
@@ -222,3 +248,67 @@ def test_decimate_any_mesh_keeps_every_region_and_closedness(mesh, seed, tol):
     np.testing.assert_array_equal(a, b)
     for r in res.decimated:
         assert np.count_nonzero(res.labels == r) < np.count_nonzero(keep.labels == r)
+
+
+# ---------------------------------------------------------------------------
+# project="surfaces": curved regions onto their fitted primitives
+
+
+def _noisy_cylinder(seed=1):
+    cyl = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=48)
+    v, f = trimesh.remesh.subdivide_to_size(cyl.vertices, cyl.faces, max_edge=0.2)
+    rho = np.hypot(v[:, 0], v[:, 1])
+    side = np.abs(np.abs(v[:, 2]) - 1) > 1e-9
+    v[side, :2] /= rho[side, None]  # side vertices on the true cylinder
+    sigma = 0.05 * np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1).mean()
+    return v + np.random.default_rng(seed).normal(0, sigma, v.shape), f, sigma
+
+
+def _cylinder_distance(p):
+    """Distance to the closed cylinder of radius 1 and height 2 about the z axis."""
+    rho, z = np.hypot(p[:, 0], p[:, 1]), np.abs(p[:, 2])
+    side = np.where(z <= 1, np.abs(rho - 1), np.hypot(rho - 1, z - 1))
+    cap = np.where(rho <= 1, np.abs(z - 1), np.hypot(rho - 1, z - 1))
+    return np.minimum(side, cap)
+
+
+def test_project_surfaces_removes_the_noise_of_fitted_regions():
+    v, f, sigma = _noisy_cylinder()
+    seg = segment(v, f)
+    planes = simplify(v, f, seg)
+    res = simplify(v, f, seg, project="surfaces")
+    kind = seg.surfaces.kind
+    assert res.projected.size > 0 and all(kind[r] == "cylinder" for r in res.projected)
+    assert not np.any(res.planar[res.projected])
+    assert np.all(kind[np.flatnonzero(res.planar)] == "plane")
+    assert res.n_regions == seg.n_regions
+    assert_closed_oriented_manifold(res.faces)
+    assert res.max_vertex_move <= res.tolerance
+    # projected regions keep their triangles, none turned against its input
+    n_in = face_normals(v, f)
+    for r in res.projected:
+        assert np.count_nonzero(res.labels == r) == np.count_nonzero(seg.labels == r)
+        tri_out = face_normals(res.vertices, res.faces[res.labels == r])
+        # the output keeps each region's faces in input order
+        assert np.all(np.einsum("ij,ij->i", tri_out, n_in[seg.labels == r]) > 0)
+    # the interior vertices of the projected regions lie on the true
+    # cylinder (the fit's error, far below the noise); overall, closer than
+    # with the planes only
+    inner = np.setdiff1d(np.unique(res.faces[np.isin(res.labels, res.projected)]),
+                         np.unique(res.faces[~np.isin(res.labels, res.projected)]))
+    d = _cylinder_distance(res.vertices[inner])
+    assert np.median(d) < 0.2 * sigma
+    assert np.quantile(d, 0.95) < 0.5 * sigma
+    assert _cylinder_distance(res.vertices).max() < _cylinder_distance(planes.vertices).max()
+    with pytest.raises(ValueError, match="`project` must be one of planes, surfaces"):
+        simplify(v, f, seg, project="primitives")
+
+
+def test_project_surfaces_with_decimation_and_labels_only():
+    v, f, sigma = _noisy_cylinder(seed=2)
+    lab = segment(v, f).labels
+    res = simplify(v, f, lab, project="surfaces", curved="decimate", tolerance=10 * sigma)
+    assert res.projected.size > 0
+    assert_closed_oriented_manifold(res.faces)
+    assert res.max_distance <= res.tolerance
+    assert set(np.unique(res.labels)) == set(np.unique(lab))

@@ -293,6 +293,12 @@ def _add_curved(p, what=""):
         help=f"non-planar regions{what}: keep their triangles, or decimate them within the "
         "tolerance with their boundaries locked (default: keep)",
     )
+    p.add_argument(
+        "--project", choices=("planes", "surfaces"), default="planes",
+        help=f"vertex projection{what}: planes (planar regions onto their planes), or "
+        "surfaces (fit every region's surface; flatten only planes, and move the vertices of "
+        "cylinders, cones, spheres and tori onto them) (default: planes)",
+    )
 
 
 def _add_segment_args(p, *, outputs=True):

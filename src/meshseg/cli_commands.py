@@ -79,7 +79,8 @@ def _segment_and_write(args, status):
     _start_compile_helper(params, formats)
     seg, stats = _segment_mesh(mesh, params, status)
     written = _write_set(outdir, targets, mesh.vertices, mesh.faces, seg, stats, status,
-                         png_size=args.png_size, view=args.view, curved=getattr(args, "curved", "keep"))
+                         png_size=args.png_size, view=args.view, curved=getattr(args, "curved", "keep"),
+                         project=getattr(args, "project", "planes"))
     return seg, written, outdir
 
 
@@ -219,7 +220,8 @@ def _clean_stale(outdir, targets):
     clean_stale(outdir, [p for p, _ in targets])
 
 
-def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=None, view=None, curved="keep"):
+def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=None, view=None, curved="keep",
+               project="planes"):
     """Write `targets` as one set (`meshseg.output_set`): the report last, with its siblings' hashes."""
     from .export import _suffix, write_segmentation
     from .output_set import OutputError, OutputSet
@@ -234,7 +236,7 @@ def _write_set(outdir, targets, vertices, faces, seg, stats, status, png_size=No
             extra = {"outputs": out.manifest()} if suffix == ".json" else {}
             try:
                 write_segmentation(tmp, vertices, faces, seg, stage=stage, mesh_stats=stats,
-                                   png_size=png_size, view=view, curved=curved, **extra)
+                                   png_size=png_size, view=view, curved=curved, project=project, **extra)
             except OutputError:
                 raise
             except OSError as exc:
@@ -292,7 +294,8 @@ def _cmd_simplify(args):
         _check_targets([(out, None)], [args.input], args.force)
         seg, _ = _segment_mesh(mesh, _segment_params(args), status)
         status.set(f"simplifying {seg.n_regions:,} regions")
-        res = simplify(mesh.vertices, mesh.faces, seg, tolerance=args.tolerance, curved=args.curved)
+        res = simplify(mesh.vertices, mesh.faces, seg, tolerance=args.tolerance, curved=args.curved,
+                       project=args.project)
         status.set(f"writing {out}")
         write_mesh(out, res.vertices, res.faces, res.labels)
     finally:
@@ -301,6 +304,8 @@ def _cmd_simplify(args):
     kept = f", {res.n_untriangulable:,} kept as they were" if res.n_untriangulable else ""
     if args.curved == "decimate":
         kept += f", {res.decimated.size:,} decimated"
+    if args.project == "surfaces":
+        kept += f", {res.projected.size:,} projected"
     _print(
         f"{args.input}: {res.input_faces:,} -> {res.faces.shape[0]:,} triangles "
         f"({res.vertices.shape[0]:,} vertices), {res.n_regions:,} regions "

@@ -184,7 +184,7 @@ def _suffix(path):
 
 
 def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_stats=None,
-                       png_size=None, view=None, outputs=None, curved="keep"):
+                       png_size=None, view=None, outputs=None, curved="keep", project="planes"):
     """Write a segmentation to `path`, in the format its suffix names.
 
     Parameters
@@ -212,7 +212,8 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
         For the ``.json`` report: the sibling files of the set
         (`meshseg.output_set.OutputSet.manifest`).
     curved : {"keep", "decimate"}
-        For a ``.simplified.ply``: `meshseg.simplify`'s `curved`.
+    project : {"planes", "surfaces"}
+        For a ``.simplified.ply``: `meshseg.simplify`'s `curved` and `project`.
 
     Raises
     ------
@@ -273,7 +274,7 @@ def write_segmentation(path, vertices, faces, segmentation, *, stage=None, mesh_
     elif suffix == ".npz":
         write_npz(path, segmentation)
     elif suffix == ".simplified.ply":
-        write_simplified(path, vertices, faces, segmentation, curved=curved)
+        write_simplified(path, vertices, faces, segmentation, curved=curved, project=project)
     elif suffix == ".surfaces.csv":
         write_surfaces_csv(path, segmentation.surfaces, segmentation.region_face_counts, segmentation.region_areas)
     else:
@@ -483,12 +484,13 @@ def write_mesh(path, vertices, faces, labels, *, region_pairs=None):
         )
 
 
-def write_simplified(path, vertices, faces, segmentation, *, tolerance=None, curved="keep"):
+def write_simplified(path, vertices, faces, segmentation, *, tolerance=None, curved="keep", project="planes"):
     """Write the planar simplification of a segmentation (`meshseg.simplify`,
-    `curved` as there) with `write_mesh`; returns the `meshseg.Simplification`."""
+    `curved` and `project` as there) with `write_mesh`; returns the
+    `meshseg.Simplification`."""
     from .simplify import simplify
 
-    result = simplify(vertices, faces, segmentation, tolerance=tolerance, curved=curved)
+    result = simplify(vertices, faces, segmentation, tolerance=tolerance, curved=curved, project=project)
     write_mesh(path, result.vertices, result.faces, result.labels)
     return result
 

@@ -198,9 +198,10 @@ def _lsq_points(base, ids, regions, normals, offsets, n_points):
     return delta, lam[:, 0] >= MIN_EIGEN
 
 
-def simplify_regions(v, f, lab, topo, tolerance, curved="keep"):
+def simplify_regions(v, f, lab, topo, tolerance, curved="keep", surfaces=None):
     """`meshseg.simplify` on validated input (labels of every face, any ids;
-    `tolerance` None for the default)."""
+    `tolerance` None for the default; `surfaces` the `meshseg.fit_surfaces`
+    result for ``project="surfaces"``, else None)."""
     n = v.shape[0]
     m = f.shape[0]
     k = int(lab.max()) + 1 if m else 0
@@ -213,6 +214,14 @@ def simplify_regions(v, f, lab, topo, tolerance, curved="keep"):
     rms_limit = tol if tolerance is not None else max(PLANAR_RMS * noise, TOLERANCE_FLOOR * _diagonal(v))
     planar = present & (parea > 0) & (nsum >= 0.5 * parea) & (maxd <= tol) & (rms <= rms_limit)
     loops, bad = _region_loops(f, lab, topo, k, n)
+    prim = None
+    projected = np.zeros(k, dtype=bool)
+    if surfaces is not None:
+        from meshseg.surface_projection import Primitives
+
+        prim = Primitives(surfaces, k)
+        planar &= prim.plane
+        projected = present & ~planar & ~bad & prim.fitted
     coff, cverts, cpair = net.chain_offsets, net.chain_vertices, net.chain_regions
     nc = cpair.shape[0]
     chain_of = np.repeat(np.arange(nc), np.diff(coff))
@@ -234,11 +243,17 @@ def simplify_regions(v, f, lab, topo, tolerance, curved="keep"):
 
     simp = planar & ~bad
     level = np.zeros(k, dtype=np.int64)
+    base = prim.interior(v, f, lab, projected, isb, tol) if projected.any() else v
     while True:
         result = _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair,
-                          chain_of, closed, pv, pl, junction, on_border)
+                          chain_of, closed, pv, pl, junction, on_border, base, prim, projected)
         newly = result[-1]
         if not newly.any():
+            if result[-2] is not None and result[-2].any():
+                # a projected region whose triangles turned: it keeps its vertices
+                projected &= ~result[-2]
+                base = prim.interior(v, f, lab, projected, isb, tol) if projected.any() else v
+                continue
             break
         # a failed region retries with finer chains, then keeps its triangles
         last = newly & (level >= RETRY_LEVELS)
@@ -264,6 +279,7 @@ def simplify_regions(v, f, lab, topo, tolerance, curved="keep"):
         max_plane_distance=float(maxd[simp].max()) if simp.any() else 0.0,
         input_faces=int(m),
         decimated=decimated,
+        projected=np.flatnonzero(projected).astype(np.int64),
         max_curved_distance=float(curved_distance),
     )
 
@@ -275,21 +291,29 @@ before it keeps its triangles."""
 
 
 def _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair, chain_of, closed,
-             pv, pl, junction, on_border):
-    """One round of rules 3-5 for the regions `simp` at their retry `level`;
-    the last item flags the regions that failed (none when the output is final)."""
+             pv, pl, junction, on_border, base, prim, projected):
+    """One round of rules 3-5 for the regions `simp` at their retry `level`
+    (and the `projected` regions, `meshseg.surface_projection`); the last
+    item flags the regions that failed (none when the output is final), the
+    one before the projected regions whose triangles turned."""
     n = v.shape[0]
     # rule 3: movable boundary vertices (every region around them simplified)
     nonsimp = np.zeros(n, dtype=bool)
-    nonsimp[pv[~simp[pl] | (level[pl] >= RETRY_LEVELS)]] = True
+    nonsimp[pv[~(simp | projected)[pl] | (level[pl] >= RETRY_LEVELS)]] = True
     touched = np.zeros(n, dtype=bool)
     touched[pv] = True
     movable = touched & ~nonsimp
-    pos = v.copy()
+    near_proj = np.zeros(n, dtype=bool)
+    near_proj[pv[projected[pl]]] = True
+    pos = base.copy()
     sel = movable[pv]
     ids_v = pv[sel]
     uniq, ids = np.unique(ids_v, return_inverse=True)
-    if uniq.size:
+    if uniq.size and prim is not None and near_proj[uniq].any():
+        pos[uniq] = prim.move(v, uniq, ids.reshape(-1), pl[sel], pn, pd, ~near_proj[uniq], _lsq_points, tol)
+    if prim is not None and projected.any():
+        pos = prim.untangle(v, pos, f, lab, projected)
+    elif uniq.size:
         delta, _ = _lsq_points(v[uniq], ids.reshape(-1), pl[sel], pn, pd, uniq.size)
         ln = np.linalg.norm(delta, axis=1)
         scale = np.where(ln > tol, tol / np.where(ln > 0, ln, 1.0), 1.0)
@@ -332,6 +356,7 @@ def _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair,
         if np.count_nonzero(keep[s:e]) == 2:
             a, b = int(cverts[s]), int(cverts[e - 1])
             if (a != b and movable[a] and movable[b] and junction[a] and junction[b]
+                    and not near_proj[a] and not near_proj[b]
                     and np.linalg.norm(v[a] - v[b]) <= 2 * tol):
                 cand.append((a, b))
     move = float(np.linalg.norm(pos - v, axis=1).max()) if n else 0.0
@@ -377,7 +402,7 @@ def _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair,
             tris.append(t)
             tlab.append(np.full(t.shape[0], r, dtype=np.int64))
     if failed.any():
-        return None, None, None, None, failed
+        return None, None, None, None, None, failed
     keep_faces = ~simp[lab]
     kf = f[keep_faces]
     all_f = np.concatenate(tris + [kf]) if tris else kf
@@ -387,12 +412,15 @@ def _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair,
     bad_r = _bad_edge_regions(all_f, all_l, n_simp_tris, on_border, n)
     if bad_r.size:
         failed[bad_r] = True
-        return None, None, None, None, failed
+        return None, None, None, None, None, failed
+    turned = np.zeros(k, dtype=bool)
+    for r in np.flatnonzero(projected):
+        turned[r] = not prim.faces_ok(v, pos, f, lab, r)
     used = np.unique(all_f)
     remap = np.full(n, -1, dtype=np.int64)
     remap[used] = np.arange(used.size)
     order = np.argsort(all_l, kind="stable")
-    return (pos[used].copy(), remap[all_f[order]], all_l[order], move, failed)
+    return (pos[used].copy(), remap[all_f[order]], all_l[order], move, turned, failed)
 
 
 def _triangulate_region(r, region_loops, kept, rep, pos, normal):

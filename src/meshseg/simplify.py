@@ -43,6 +43,11 @@ simplification") states the rules; in short:
    are decimated with their boundaries locked, within ``tolerance`` of
    their input triangles (`meshseg.curved_decimation`); a region whose
    decimation breaks a guarantee keeps its triangles.
+7. **Projection onto fitted surfaces** (``project="surfaces"``): only
+   regions `meshseg.fit_surfaces` finds planes are flattened; those it
+   finds cylinders, cones, spheres or tori keep their triangles with their
+   vertices moved onto the fitted surface, boundary vertices onto the
+   intersection of their regions' surfaces (`meshseg.surface_projection`).
 """
 
 from __future__ import annotations
@@ -65,6 +70,8 @@ PLANAR_RMS = 2.0
 is at most this many times the measured noise (or the floor)."""
 CURVED = ("keep", "decimate")
 """The choices of ``simplify(..., curved=)``."""
+PROJECT = ("planes", "surfaces")
+"""The choices of ``simplify(..., project=)``."""
 MIN_EIGEN = 0.0076
 """Plane-normal matrix eigenvalues below this (planes within ~5 degrees) leave the vertex free."""
 
@@ -99,6 +106,9 @@ class Simplification:
     max_curved_distance : float
         Largest distance between a decimated region and its input triangles
         (both ways).
+    projected : (q,) int64
+        Regions projected onto their fitted primitive (``project="surfaces"``,
+        rule 7).
     """
 
     vertices: np.ndarray
@@ -114,6 +124,7 @@ class Simplification:
     input_faces: int
     decimated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     max_curved_distance: float = 0.0
+    projected: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def n_untriangulable(self) -> int:
@@ -130,8 +141,8 @@ class Simplification:
                 f"untriangulable {self.n_untriangulable}, max_distance {self.max_distance:.3g})")
 
 
-def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", topology=None,
-             **segment_arguments):
+def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", project="planes",
+             topology=None, **segment_arguments):
     """Planar simplification of a segmented mesh.
 
     Parameters
@@ -148,6 +159,12 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", top
         What happens to the non-planar regions: "keep" their triangles, or
         "decimate" them within `tolerance` with their boundaries locked
         (rule 6).
+    project : {"planes", "surfaces"}
+        "planes": planar regions are flattened onto their planes, the others
+        keep their vertices. "surfaces": `meshseg.fit_surfaces` is run (or
+        the Segmentation's `surfaces` used); only regions it finds planes
+        are flattened, and those it finds cylinders, cones, spheres or tori
+        have their vertices projected onto the fitted surface (rule 7).
     topology : meshseg.adjacency.Topology, optional
         Precomputed `build_topology(faces, n)`.
     **segment_arguments
@@ -170,15 +187,20 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", top
 
     if not isinstance(curved, str) or curved not in CURVED:
         raise ValueError(f"`curved` must be one of {', '.join(CURVED)}, got {curved!r}")
+    if not isinstance(project, str) or project not in PROJECT:
+        raise ValueError(f"`project` must be one of {', '.join(PROJECT)}, got {project!r}")
     v, f = check_mesh(vertices, faces)
     if labels is None:
         labels = segment(v, f, **segment_arguments)
     elif segment_arguments:
         raise TypeError(f"segment arguments {sorted(segment_arguments)} need labels=None")
+    surfaces = None
     if isinstance(labels, Segmentation):
         if labels.n_faces != f.shape[0]:
             raise ValueError(f"the segmentation has {labels.n_faces} faces, the mesh {f.shape[0]}")
         topology = labels.topology if topology is None else topology
+        if project == "surfaces":
+            surfaces = labels.surfaces
         labels = labels.labels
     lab = check_labels(labels, f.shape[0])
     if topology is None:
@@ -193,7 +215,11 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", top
             raise ValueError(f"`tolerance` must be a finite distance >= 0, got {tolerance}")
     from meshseg.planar_regions import simplify_regions
 
-    return simplify_regions(v, f, lab, topology, tolerance, curved=curved)
+    if project == "surfaces" and surfaces is None:
+        from meshseg.surfaces import fit_surfaces
+
+        surfaces = fit_surfaces(v, f, lab)
+    return simplify_regions(v, f, lab, topology, tolerance, curved=curved, surfaces=surfaces)
 
 
 def mesh_noise(vertices, faces, labels, *, topology=None):
