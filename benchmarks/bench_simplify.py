@@ -22,7 +22,9 @@ manifold (every edge in exactly two faces, opposite ways).
 Inputs: the CAD ground-truth models of ``quality.py`` and the CAD meshes
 of the data folder (clean), then the same ground-truth models remeshed as
 in ``quality.py`` section 2 with Gaussian vertex noise X = 5 and 10 % of
-the mean edge (noisy). Last, the speed target: ``simplify`` after
+the mean edge (noisy), where meshseg's options (``project="surfaces"``,
+``curved="decimate"``, both) get rows of their own at their own triangle
+counts (the peers stay at the default's). Last, the speed target: ``simplify`` after
 ``segment`` on the noisy 400k-triangle box of ``bench_engine.py`` against
 trimesh ``face_adjacency`` + ``face_adjacency_angles``, same process, best
 of ``--repeat``.
@@ -146,13 +148,21 @@ def vsa_at(v, f, target, max_steps=8):
         return best
 
 
-def compare(name, v, f, ref_v, ref_f, x=None):
-    """One table row per method for mesh (v, f); distances to (ref_v, ref_f)."""
+VARIANTS = (("meshseg project=surfaces", {"project": "surfaces"}),
+            ("meshseg curved=decimate", {"curved": "decimate"}),
+            ("meshseg surfaces + decimate", {"project": "surfaces", "curved": "decimate"}))
+"""meshseg's options, each its own row (at its own triangle count) on the noisy meshes."""
+
+
+def compare(name, v, f, ref_v, ref_f, x=None, variants=()):
+    """One table row per method for mesh (v, f); distances to (ref_v, ref_f);
+    `variants` adds a row per (label, simplify options)."""
     import meshseg
 
     diag = float(np.linalg.norm(ref_v.max(0) - ref_v.min(0)))
     t = time.perf_counter()
     seg = meshseg.segment(v, f)
+    seg_sec = time.perf_counter() - t
     res = meshseg.simplify(v, f, seg)
     sec = time.perf_counter() - t
     target = res.faces.shape[0]
@@ -168,6 +178,12 @@ def compare(name, v, f, ref_v, ref_f, x=None):
 
     add("meshseg simplify", (res.vertices, res.faces), sec,
         f"{res.n_regions} regions, {int(res.planar.sum())} planar, {res.n_untriangulable} kept")
+    for label, options in variants:
+        t = time.perf_counter()
+        other = meshseg.simplify(v, f, seg, **options)
+        add(label, (other.vertices, other.faces), seg_sec + time.perf_counter() - t,
+            f"{int(other.planar.sum())} planar, {other.projected.size} projected, "
+            f"{other.decimated.size} decimated")
     for method, fn in (("pymeshlab quadric (planar)", pymeshlab_quadric),
                        ("fast-simplification", fast_simplification_run)):
         t = time.perf_counter()
@@ -251,7 +267,7 @@ def main(argv=None):
             vn = quality.add_noise(v, f, x, 0)
             sigma = x / 100.0 * quality.mean_edge_length(v, f)
             log(f"noisy {name} X = {x:g}")
-            r, res = compare(name, vn, f, v, f, x)
+            r, res = compare(name, vn, f, v, f, x, variants=VARIANTS)
             diag = float(np.linalg.norm(v.max(0) - v.min(0)))
             for row in r:
                 row.append(sigma / diag)
