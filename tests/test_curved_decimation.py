@@ -106,6 +106,15 @@ def test_decimate_is_a_choice_and_checked():
         simplify(v, f, lab, curved=None)
 
 
+def test_a_closed_region_without_border_is_decimated_alone():
+    v, f = sphere()
+    res = simplify(v, f, np.zeros(len(f), dtype=np.int64), tolerance=0.02, curved="decimate")
+    assert res.decimated.tolist() == [0] and res.faces.shape[0] < len(f)
+    assert_closed_oriented_manifold(res.faces)
+    assert np.abs(np.linalg.norm(res.vertices, axis=1) - 1).max() <= 0.02
+    assert res.max_curved_distance <= 0.02
+
+
 def test_a_region_that_cannot_stay_within_tolerance_keeps_its_triangles():
     # a coarse sphere: every vertex is needed to stay within 1e-4 of it
     s = trimesh.creation.icosphere(2)

@@ -119,9 +119,13 @@ class _Region:
         if of.shape[0] == 0 or ov.shape[0] == 0:
             return None
         keys = _rows(ov)
-        pos = np.minimum(np.searchsorted(self.locked_keys, keys), self.locked_keys.size - 1)
-        hit = self.locked_keys[pos] == keys
-        local = np.where(hit, self.locked_sorted[pos], -1)
+        if self.locked.size:
+            pos = np.minimum(np.searchsorted(self.locked_keys, keys), self.locked_keys.size - 1)
+            hit = self.locked_keys[pos] == keys
+            local = np.where(hit, self.locked_sorted[pos], -1)
+        else:  # a closed region: nothing is locked
+            hit = np.zeros(keys.size, dtype=bool)
+            local = np.full(keys.size, -1, dtype=np.int64)
         if np.count_nonzero(hit) != self.locked.size or np.unique(local[hit]).size != self.locked.size:
             return None
         if np.any(of[:, 0] == of[:, 1]) or np.any(of[:, 1] == of[:, 2]) or np.any(of[:, 0] == of[:, 2]):
