@@ -311,13 +311,13 @@ def _attempt(v, f, lab, k, simp, level, pn, pd, tol, loops, coff, cverts, cpair,
     uniq, ids = np.unique(ids_v, return_inverse=True)
     if uniq.size and prim is not None and near_proj[uniq].any():
         pos[uniq] = prim.move(v, uniq, ids.reshape(-1), pl[sel], pn, pd, ~near_proj[uniq], _lsq_points, tol)
-    if prim is not None and projected.any():
-        pos = prim.untangle(v, pos, f, lab, projected)
     elif uniq.size:
         delta, _ = _lsq_points(v[uniq], ids.reshape(-1), pl[sel], pn, pd, uniq.size)
         ln = np.linalg.norm(delta, axis=1)
         scale = np.where(ln > tol, tol / np.where(ln > 0, ln, 1.0), 1.0)
         pos[uniq] = v[uniq] + delta * scale[:, None]
+    if prim is not None and projected.any():
+        pos = prim.untangle(v, pos, f, lab, projected)
     # rule 4: kept chain vertices
     both = np.ones(cpair.shape[0], dtype=bool)
     for side in range(2):
