@@ -321,3 +321,27 @@ def test_project_surfaces_with_decimation_and_labels_only():
     assert_closed_oriented_manifold(res.faces)
     assert res.max_distance <= res.tolerance
     assert set(np.unique(res.labels)) == set(np.unique(lab))
+
+
+def test_project_surfaces_still_moves_the_corners_of_planes():
+    # a noisy box and, apart, a noisy sphere labelled as one region: the
+    # sphere is projected, the box's corners follow the planar rule
+    from conftest import subdivided_box
+
+    v, f = subdivided_box(4)
+    s = trimesh.creation.icosphere(3)
+    big_v = np.vstack([v, s.vertices * 0.8 + [4.0, 0.0, 0.0]])
+    big_f = np.vstack([f, s.faces + len(v)])
+    sigma = 0.05 * np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1).mean()
+    noisy = big_v + np.random.default_rng(3).normal(0, sigma, big_v.shape)
+    box_labels = segment(noisy[: len(v)], f).labels
+    lab = np.concatenate([box_labels, np.full(len(s.faces), box_labels.max() + 1)])
+    res = simplify(noisy, big_f, lab, project="surfaces")
+    assert res.projected.tolist() == [box_labels.max() + 1]
+    assert_closed_oriented_manifold(res.faces)
+    box = res.vertices[res.vertices[:, 0] < 2]
+    truth = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-1, 1) for z in (-1.5, 1.5)])
+    assert len(box) == 8
+    assert np.linalg.norm(box[:, None] - truth[None], axis=2).min(axis=1).max() <= sigma
+    ball = res.vertices[res.vertices[:, 0] >= 2]
+    assert np.abs(np.linalg.norm(ball - [4.0, 0.0, 0.0], axis=1) - 0.8).max() < 0.5 * sigma
