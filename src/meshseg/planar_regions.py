@@ -220,7 +220,7 @@ def simplify_regions(v, f, lab, topo, tolerance, curved="keep", surfaces=None):
         from meshseg.surface_projection import Primitives
 
         prim = Primitives(surfaces, k)
-        planar &= prim.plane
+        planar &= prim.flat(rms, maxd, np.bincount(lab, minlength=k))
         projected = present & ~planar & ~bad & prim.fitted
     coff, cverts, cpair = net.chain_offsets, net.chain_vertices, net.chain_regions
     nc = cpair.shape[0]

@@ -61,15 +61,34 @@ class Primitives:
         self.par = {}
         self.plane = np.zeros(k, dtype=bool)
         self.fitted = np.zeros(k, dtype=bool)
+        self.freeform = np.zeros(k, dtype=bool)
         self.noise = float(surfaces.noise)
         for r in range(min(k, len(surfaces))):
             kd = str(surfaces.kind[r])
+            tight = surfaces.rms_distance[r] <= FIT_RMS * self.noise
             if kd == "plane":
                 self.plane[r] = True
-            elif kd in PRIMITIVES and surfaces.rms_distance[r] <= FIT_RMS * self.noise:
+            elif kd == "freeform":
+                self.freeform[r] = True
+            elif kd in PRIMITIVES and tight:
                 self.fitted[r] = True
                 self.kind[r] = kd
                 self.par[r] = surfaces.parameters(r)
+
+    def flat(self, plane_rms, plane_max, n_faces):
+        """Regions that may be flattened: fitted planes, and freeform regions
+        whose least-squares plane is about as far as noise alone puts it: RMS
+        distance `plane_rms` at most `FIT_RMS` times the noise and largest
+        distance `plane_max` at most twice ``(3 + sqrt(2 ln n))`` times it
+        (the largest of n Gaussian residuals; n the region's vertex count,
+        about half its `n_faces`; twice, for boundary vertices on the far
+        side of a crease). Strong noise fails the fits' normal-angle test on
+        true planes; a plane that took a few triangles of a neighbouring
+        fillet has them farther."""
+        n = np.maximum(n_faces / 2.0, 2.0)
+        bound = 2.0 * (3.0 + np.sqrt(2.0 * np.log(n))) * self.noise
+        noisy = (plane_rms <= FIT_RMS * self.noise) & (plane_max <= bound)
+        return self.plane | (self.freeform & noisy)
 
     def surface(self, r, x):
         """(signed distance, unit normal) of the points `x` to region r's primitive."""
