@@ -44,7 +44,8 @@ simplification") states the rules; in short:
    their input triangles (`meshseg.curved_decimation`); a region whose
    decimation breaks a guarantee keeps its triangles.
 7. **Projection onto fitted surfaces** (``project="surfaces"``): only
-   regions `meshseg.fit_surfaces` finds planes are flattened; those it
+   regions `meshseg.fit_surfaces` finds planes (or freeform with a plane
+   fit as close as noise alone puts it) are flattened; those it
    finds cylinders, cones, spheres or tori keep their triangles with their
    vertices moved onto the fitted surface, boundary vertices onto the
    intersection of their regions' surfaces (`meshseg.surface_projection`).
