@@ -164,6 +164,7 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", pro
         "planes": planar regions are flattened onto their planes, the others
         keep their vertices. "surfaces": `meshseg.fit_surfaces` is run (or
         the Segmentation's `surfaces` used); only regions it finds planes
+        (or freeform ones with a plane fit as close as noise alone puts it)
         are flattened, and those it finds cylinders, cones, spheres or tori
         have their vertices projected onto the fitted surface (rule 7).
     topology : meshseg.adjacency.Topology, optional
