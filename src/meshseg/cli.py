@@ -190,6 +190,7 @@ def build_parser():
         help="largest plane-fit distance of a planar region and largest vertex move "
         "(default: from the mesh's measured noise, see docs/ALGORITHM.md)",
     )
+    _add_curved(p)
     p.set_defaults(handler=_commands._cmd_simplify)
 
     p = sub.add_parser(
@@ -286,6 +287,20 @@ def _resolve_segment_args(args):
             setattr(args, key, preset.get(key, val.value))
 
 
+def _add_curved(p, what=""):
+    p.add_argument(
+        "--curved", choices=("keep", "decimate"), default="keep",
+        help=f"non-planar regions{what}: keep their triangles, or decimate them within the "
+        "tolerance with their boundaries locked (default: keep)",
+    )
+    p.add_argument(
+        "--project", choices=("planes", "surfaces"), default="planes",
+        help=f"vertex projection{what}: planes (planar regions onto their planes), or "
+        "surfaces (fit every region's surface; flatten only planes, and move the vertices of "
+        "cylinders, cones, spheres and tori onto them) (default: planes)",
+    )
+
+
 def _add_segment_args(p, *, outputs=True):
     """The segment options; with `outputs`, also ``--outdir``, ``--format`` and ``--stages``."""
     from .presets import PRESETS
@@ -372,6 +387,7 @@ def _add_segment_args(p, *, outputs=True):
             "page), png (picture), surfaces (STEM.surfaces.csv: the fitted surface of every "
             "region), or all (all but surfaces) (default: seg,ply,json)",
         )
+        _add_curved(g, " (with --format simplified)")
         g.add_argument(
             "--stages", action="store_true",
             help="also write each stage's labels and coloured mesh (STEM.stage1.seg, STEM.stage1.ply, ...; "
@@ -432,9 +448,10 @@ def _exit_on_interrupt():
 
     def on_interrupt(signum, frame):
         try:
-            from .output_set import abandon_all
-
-            abandon_all()
+            # nothing is imported here: the signal may come in the middle of an import
+            output_set = sys.modules.get(f"{__package__}.output_set")
+            if output_set is not None:  # (no output set was begun without it)
+                output_set.abandon_all()
         finally:
             os._exit(130)
 
