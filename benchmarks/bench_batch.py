@@ -111,6 +111,9 @@ def plain_loop(files, outdir):
         cli_commands._segment_and_write(ns, cli._Status(False))
 
 
+_ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
 def two_loops(files, outdir, sizes):
     """`plain_loop` in two fresh processes at once, the files dealt biggest first to the
     less loaded one: what two cores give this work without Dask, the ceiling of 2 workers."""
@@ -125,8 +128,19 @@ def two_loops(files, outdir, sizes):
     ready = ctx.Barrier(3)
     procs = [ctx.Process(target=_loop_process, args=(h, os.path.join(outdir, str(i)), ready))
              for i, h in enumerate(halves)]
-    for p in procs:
-        p.start()
+    # one BLAS/OpenMP thread each, as Dask gives its worker processes (two
+    # processes with a thread per core each would fight over the two cores)
+    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+    os.environ.update(_ONE_THREAD)
+    try:
+        for p in procs:
+            p.start()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     ready.wait()  # both have imported meshseg and loaded the kernels
     t0 = time.perf_counter()
     for p in procs:
@@ -216,7 +230,8 @@ def main(argv=None):
                 if name == "loop":
                     plain_loop(files, out)
                 elif name == "2 loops":
-                    t0 = time.perf_counter() - two_loops(files, out, size_of)
+                    seconds = two_loops(files, out, size_of)  # timed from both loops' start
+                    t0 = time.perf_counter() - seconds
                 else:
                     s = meshseg.batch(src, out, client=clusters[int(name[0])][1])
                     assert s["ok"] == len(files), s["failed"][:3]
