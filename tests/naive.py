@@ -14,6 +14,23 @@ import numpy as np
 from meshseg.geometry import face_geometry, pair_dots
 
 
+def _sides_and_edges(faces):
+    """Each face's set of sides (vertex pairs, a repeated index's side left
+    out) and, for each side, the faces on it in ascending order."""
+    sides = []
+    on_edge = {}
+    for i, f in enumerate(faces):
+        s = set()
+        for k in range(3):
+            a, b = int(f[k]), int(f[(k + 1) % 3])
+            if a != b:
+                s.add((min(a, b), max(a, b)))
+        sides.append(s)
+        for e in s:
+            on_edge.setdefault(e, []).append(i)
+    return sides, on_edge
+
+
 def adjacent_pairs(faces, fan_limit=None):
     """Face pairs sharing an edge, by comparing every pair of faces (O(m^2)).
 
@@ -24,18 +41,7 @@ def adjacent_pairs(faces, fan_limit=None):
     """
     if fan_limit is None:
         from meshseg.adjacency import FAN_LIMIT as fan_limit
-    sides = []
-    for f in faces:
-        s = set()
-        for k in range(3):
-            a, b = int(f[k]), int(f[(k + 1) % 3])
-            if a != b:
-                s.add((min(a, b), max(a, b)))
-        sides.append(s)
-    on_edge = {}
-    for i, s in enumerate(sides):
-        for e in s:
-            on_edge.setdefault(e, []).append(i)
+    sides, on_edge = _sides_and_edges(faces)
 
     def adjacent_on(e, i, j):
         fs = on_edge[e]
@@ -351,19 +357,7 @@ def assign_degenerate(labels, faces, degenerate, fan_limit=None):
     by D1/D1b as in `adjacent_pairs`. Returns the labels (not renumbered)."""
     if fan_limit is None:
         from meshseg.adjacency import FAN_LIMIT as fan_limit
-    on_edge = {}
-    sides = []
-    for i, f in enumerate(faces):
-        s = set()
-        for k in range(3):
-            a, b = int(f[k]), int(f[(k + 1) % 3])
-            if a != b:
-                s.add((min(a, b), max(a, b)))
-        sides.append(s)
-        for e in s:
-            on_edge.setdefault(e, []).append(i)
-    for fs in on_edge.values():
-        fs.sort()
+    sides, on_edge = _sides_and_edges(faces)
 
     def through(e, f):
         fs = on_edge[e]
