@@ -227,15 +227,15 @@ def main(argv=None):
             for name in ("loop", "2 loops", "1 worker", "2 workers"):
                 out = os.path.join(tmp, f"out-{r}-{name.replace(' ', '')}")
                 t0 = time.perf_counter()
-                if name == "loop":
-                    plain_loop(files, out)
-                elif name == "2 loops":
-                    seconds = two_loops(files, out, size_of)  # timed from both loops' start
-                    t0 = time.perf_counter() - seconds
+                if name == "2 loops":
+                    sec = two_loops(files, out, size_of)  # timed from both loops' start
                 else:
-                    s = meshseg.batch(src, out, client=clusters[int(name[0])][1])
-                    assert s["ok"] == len(files), s["failed"][:3]
-                sec = time.perf_counter() - t0
+                    if name == "loop":
+                        plain_loop(files, out)
+                    else:
+                        s = meshseg.batch(src, out, client=clusters[int(name[0])][1])
+                        assert s["ok"] == len(files), s["failed"][:3]
+                    sec = time.perf_counter() - t0
                 best[name] = min(best.get(name, sec), sec)
                 print(f"round {r + 1}: {name:<9} {sec:7.2f} s  {triangles / sec:10,.0f} triangles/s")
                 shutil.rmtree(out, ignore_errors=True)
