@@ -119,6 +119,7 @@ def fit_planes_many(mesh, g, scale_floor):
     q = q / s_safe[seg, None]
     floor = np.maximum(scale_floor / s_safe, 1e-12)
     wn = np.stack([_sums(w * g.nrm[:, j], seg, k) for j in range(3)], axis=1)
+    wn_size = _sums(w * np.abs(g.nrm).sum(axis=1), seg, k)
     rw = w
     for _ in range(3):
         rws = _sums(rw, seg, k)
@@ -132,7 +133,11 @@ def fit_planes_many(mesh, g, scale_floor):
         cov[~ok] = np.eye(3)
         _, vecs = np.linalg.eigh(cov)
         n = vecs[:, :, 0]
-        flip = np.einsum("ij,ij->i", wn, n) < 0
+        side = np.einsum("ij,ij->i", wn, n)
+        # where the normals do not decide (they cancel), the largest component is positive
+        tie = np.abs(side) <= 1e-12 * wn_size
+        side = np.where(tie, n[np.arange(k), np.argmax(np.abs(n), axis=1)], side)
+        flip = side < 0
         n = np.where(flip[:, None], -n, n)
         r = np.einsum("ij,ij->i", qq, n[seg])
         s = np.maximum(1.4826 * segment_medians(np.abs(r), seg, k), floor)

@@ -1,0 +1,846 @@
+"""The primitive fits of `meshseg.surface_fitting`, compiled.
+
+Surface merging fits thousands of candidate unions of a few hundred points
+each; in numpy every fit was some hundred small array operations, a
+millisecond or more of interpreter time for microseconds of arithmetic.
+Here each fit is one compiled call with the same steps in the same order
+(docs/ALGORITHM.md, S15): the unit frame, the closed-form start, the
+screen, then Gauss-Newton (plane by reweighted PCA, sphere, cylinder) or
+Levenberg-Marquardt with a forward-difference Jacobian (cone, torus), all
+with Huber weights at ``max(1.4826 MAD, floor)``.
+
+The dense linear algebra is small (at most 7 unknowns) and written out,
+so that no LAPACK (and no SciPy) is needed at run time:
+
+* symmetric eigen-decomposition by cyclic Jacobi rotations (`_eigh`),
+  eigenvalues ascending like ``numpy.linalg.eigh``; an eigenvector's sign
+  is arbitrary in both, and every fit fixes the signs it uses;
+* linear solves by Gaussian elimination with partial pivoting (`_solve`),
+  failing where a pivot is exactly zero, as LAPACK's ``gesv`` does;
+* least squares by one-sided Jacobi SVD (`_lstsq`): the minimum-norm
+  solution with singular values below ``eps * max(m, n) * s_max`` dropped,
+  which is ``numpy.linalg.lstsq(..., rcond=None)``;
+* the pseudo-inverse of the 3x3 normal scatter by its eigen-decomposition
+  with relative cutoff 1e-10 (``numpy.linalg.pinv(..., rcond=1e-10)`` of a
+  symmetric matrix).
+
+A surface comes out as `meshseg.surface_measures.pack` lays it out (kind
+code, 8 floats), in the units of the input points. The numpy form of the
+same fits is the test suite's reference (tests/naive_fits.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+
+__all__ = ["fit_packed"]
+
+HUBER_K = 1.345
+ITERATIONS = 8
+_EPS = 2.220446049250313e-16
+
+
+# ----------------------------------------------------------------------------
+# small dense linear algebra
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _eigh(a):  # pragma: no cover - compiled
+    """(eigenvalues ascending, eigenvectors as columns) of the symmetric `a`."""
+    n = a.shape[0]
+    m = a.copy()
+    v = np.zeros((n, n))
+    for i in range(n):
+        v[i, i] = 1.0
+    total = 0.0
+    for i in range(n):
+        for j in range(n):
+            total += m[i, j] * m[i, j]
+    for _ in range(100):
+        off = 0.0
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                off += m[i, j] * m[i, j]
+        if not off > 1e-36 * total:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = m[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (m[q, q] - m[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    mkp, mkq = m[k, p], m[k, q]
+                    m[k, p] = c * mkp - s * mkq
+                    m[k, q] = s * mkp + c * mkq
+                for k in range(n):
+                    mpk, mqk = m[p, k], m[q, k]
+                    m[p, k] = c * mpk - s * mqk
+                    m[q, k] = s * mpk + c * mqk
+                for k in range(n):
+                    vkp, vkq = v[k, p], v[k, q]
+                    v[k, p] = c * vkp - s * vkq
+                    v[k, q] = s * vkp + c * vkq
+    vals = np.empty(n)
+    for i in range(n):
+        vals[i] = m[i, i]
+    order = np.argsort(vals)
+    out_vals = np.empty(n)
+    out_vecs = np.empty((n, n))
+    for j in range(n):
+        out_vals[j] = vals[order[j]]
+        for i in range(n):
+            out_vecs[i, j] = v[i, order[j]]
+    return out_vals, out_vecs
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _solve(a, b):  # pragma: no cover - compiled
+    """(ok, x) with ``a x = b``; ok False on an exactly zero pivot."""
+    n = a.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for col in range(n):
+        piv = col
+        best = abs(m[col, col])
+        for r in range(col + 1, n):
+            if abs(m[r, col]) > best:
+                best = abs(m[r, col])
+                piv = r
+        if m[piv, col] == 0.0:
+            return False, x
+        if piv != col:
+            for k in range(n):
+                m[col, k], m[piv, k] = m[piv, k], m[col, k]
+            x[col], x[piv] = x[piv], x[col]
+        for r in range(col + 1, n):
+            f = m[r, col] / m[col, col]
+            if f != 0.0:
+                for k in range(col, n):
+                    m[r, k] -= f * m[col, k]
+                x[r] -= f * x[col]
+    for r in range(n - 1, -1, -1):
+        acc = x[r]
+        for k in range(r + 1, n):
+            acc -= m[r, k] * x[k]
+        x[r] = acc / m[r, r]
+    return True, x
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _lstsq(a, b):  # pragma: no cover - compiled
+    """Minimum-norm least-squares solution of ``a x ~ b`` (one-sided Jacobi SVD)."""
+    rows, n = a.shape
+    u = a.copy()
+    v = np.zeros((n, n))
+    for i in range(n):
+        v[i, i] = 1.0
+    for _ in range(60):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(rows):
+                    alpha += u[i, p] * u[i, p]
+                    beta += u[i, q] * u[i, q]
+                    gamma += u[i, p] * u[i, q]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if abs(zeta) > 1e150:
+                    t = 0.5 / zeta
+                else:
+                    t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                    if zeta < 0.0:
+                        t = -t
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(rows):
+                    up, uq = u[i, p], u[i, q]
+                    u[i, p] = c * up - s * uq
+                    u[i, q] = s * up + c * uq
+                for i in range(n):
+                    vp, vq = v[i, p], v[i, q]
+                    v[i, p] = c * vp - s * vq
+                    v[i, q] = s * vp + c * vq
+        if not rotated:
+            break
+    sig = np.empty(n)
+    smax = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(rows):
+            acc += u[i, j] * u[i, j]
+        sig[j] = math.sqrt(acc)
+        if sig[j] > smax:
+            smax = sig[j]
+    cut = _EPS * max(rows, n) * smax
+    x = np.zeros(n)
+    for j in range(n):
+        if not sig[j] > cut:
+            continue
+        acc = 0.0
+        for i in range(rows):
+            acc += u[i, j] * b[i]
+        coef = acc / (sig[j] * sig[j])  # u's column is sigma times the unit singular vector
+        for i in range(n):
+            x[i] += coef * v[i, j]
+    return x
+
+
+# ----------------------------------------------------------------------------
+# helpers shared by the fits
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _huber(r, w, floor):  # pragma: no cover - compiled
+    n = r.shape[0]
+    s = 1.4826 * np.median(np.abs(r)) if n else 0.0
+    s = max(s, floor)
+    out = np.empty(n)
+    for i in range(n):
+        t = abs(r[i]) / (HUBER_K * s)
+        out[i] = w[i] / max(t, 1e-300) if t > 1.0 else w[i]
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _perp_basis(a):  # pragma: no cover - compiled
+    ln = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    a = a / ln
+    t = np.zeros(3)
+    if abs(a[0]) < 0.9:
+        t[0] = 1.0
+    else:
+        t[1] = 1.0
+    u = np.cross(a, t)
+    u = u / math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    return u, np.cross(a, u)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _unit3(x):  # pragma: no cover - compiled
+    ln = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    return x / ln if ln > 0 else x.copy()
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _radial(p, c, a):  # pragma: no cover - compiled
+    """(height along `a`, distance from the axis) of the points `p` about
+    the axis through `c` along `a`."""
+    n = p.shape[0]
+    h = np.empty(n)
+    rho = np.empty(n)
+    for i in range(n):
+        qx, qy, qz = p[i, 0] - c[0], p[i, 1] - c[1], p[i, 2] - c[2]
+        hh = qx * a[0] + qy * a[1] + qz * a[2]
+        rx, ry, rz = qx - hh * a[0], qy - hh * a[1], qz - hh * a[2]
+        h[i] = hh
+        rho[i] = math.sqrt(rx * rx + ry * ry + rz * rz)
+    return h, rho
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _weighted_scatter(x, w):  # pragma: no cover - compiled
+    """``(x * w[:, None]).T @ x``."""
+    n, d = x.shape
+    out = np.zeros((d, d))
+    for i in range(n):
+        for j in range(d):
+            wj = w[i] * x[i, j]
+            for k in range(d):
+                out[j, k] += wj * x[i, k]
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _gn_step(jac, res, rw):  # pragma: no cover - compiled
+    """(ok, step) of one reweighted Gauss-Newton step."""
+    jtj = _weighted_scatter(jac, rw)
+    m = jac.shape[1]
+    jtr = np.zeros(m)
+    for i in range(jac.shape[0]):
+        for j in range(m):
+            jtr[j] += rw[i] * jac[i, j] * res[i]
+    tr = 0.0
+    for j in range(m):
+        tr += jtj[j, j]
+    for j in range(m):
+        jtj[j, j] += 1e-12 * tr
+    ok, x = _solve(jtj, jtr)
+    if not ok:
+        return False, x
+    for j in range(m):
+        x[j] = -x[j]
+        if not math.isfinite(x[j]):
+            return False, x
+    return True, x
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _lines_meeting_point(p2, m2, w):  # pragma: no cover - compiled
+    """Least-squares point closest to the 2-D lines through `p2` along `m2`."""
+    a = np.zeros((2, 2))
+    b = np.zeros(2)
+    for i in range(p2.shape[0]):
+        mx, my = m2[i, 0], m2[i, 1]
+        ln = math.sqrt(mx * mx + my * my)
+        if ln > 0:
+            mx, my = mx / ln, my / ln
+        p00, p01, p11 = 1.0 - mx * mx, -mx * my, 1.0 - my * my
+        a[0, 0] += w[i] * p00
+        a[0, 1] += w[i] * p01
+        a[1, 0] += w[i] * p01
+        a[1, 1] += w[i] * p11
+        b[0] += w[i] * (p00 * p2[i, 0] + p01 * p2[i, 1])
+        b[1] += w[i] * (p01 * p2[i, 0] + p11 * p2[i, 1])
+    tr = a[0, 0] + a[1, 1]
+    a[0, 0] += 1e-12 * tr
+    a[1, 1] += 1e-12 * tr
+    ok, x = _solve(a, b)
+    if ok:
+        return x
+    out = np.zeros(2)
+    ws = w.sum()
+    for i in range(p2.shape[0]):
+        out[0] += w[i] * p2[i, 0]
+        out[1] += w[i] * p2[i, 1]
+    return out / ws
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _project2(p, u, v):  # pragma: no cover - compiled
+    out = np.empty((p.shape[0], 2))
+    for i in range(p.shape[0]):
+        out[i, 0] = p[i, 0] * u[0] + p[i, 1] * u[1] + p[i, 2] * u[2]
+        out[i, 1] = p[i, 0] * v[0] + p[i, 1] * v[1] + p[i, 2] * v[2]
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _wrms(r, w):  # pragma: no cover - compiled
+    """(finite, weighted RMS of `r`)."""
+    acc = 0.0
+    for i in range(r.shape[0]):
+        if not math.isfinite(r[i]):
+            return False, 0.0
+        acc += w[i] * r[i] * r[i]
+    return True, math.sqrt(acc / w.sum())
+
+
+# ----------------------------------------------------------------------------
+# the fits in the unit frame: each returns (ok, packed parameters)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _plane(p, w, nrm, floor):  # pragma: no cover - compiled
+    n_pts = p.shape[0]
+    wn = np.zeros(3)
+    wn_size = 0.0
+    for i in range(n_pts):
+        for j in range(3):
+            wn[j] += w[i] * nrm[i, j]
+            wn_size += w[i] * abs(nrm[i, j])
+    rw = w.copy()
+    c = np.zeros(3)
+    nv = np.zeros(3)
+    q = np.empty((n_pts, 3))
+    r = np.empty(n_pts)
+    for _ in range(3):
+        s = rw.sum()
+        c = np.zeros(3)
+        for i in range(n_pts):
+            for j in range(3):
+                c[j] += rw[i] * p[i, j]
+        c = c / s
+        for i in range(n_pts):
+            for j in range(3):
+                q[i, j] = p[i, j] - c[j]
+        _, vecs = _eigh(_weighted_scatter(q, rw))
+        nv = vecs[:, 0].copy()
+        side = wn[0] * nv[0] + wn[1] * nv[1] + wn[2] * nv[2]
+        if abs(side) <= 1e-12 * wn_size:  # the normals do not decide (they cancel)
+            side = nv[_largest(nv)]
+        if side < 0:
+            nv = -nv
+        for i in range(n_pts):
+            r[i] = q[i, 0] * nv[0] + q[i, 1] * nv[1] + q[i, 2] * nv[2]
+        rw = _huber(r, w, floor)
+    out = np.zeros(8)
+    out[:3] = nv
+    out[3] = c[0] * nv[0] + c[1] * nv[1] + c[2] * nv[2]
+    return True, out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _sphere_residuals(p, c, r, d, dist, res):  # pragma: no cover - compiled
+    for i in range(p.shape[0]):
+        for j in range(3):
+            d[i, j] = p[i, j] - c[j]
+        dist[i] = math.sqrt(d[i, 0] * d[i, 0] + d[i, 1] * d[i, 1] + d[i, 2] * d[i, 2])
+        res[i] = dist[i] - r
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _sphere(p, w, nrm, floor, screen):  # pragma: no cover - compiled
+    n_pts = p.shape[0]
+    a = np.empty((n_pts, 4))
+    b = np.empty(n_pts)
+    for i in range(n_pts):
+        sw = math.sqrt(w[i])
+        for j in range(3):
+            a[i, j] = 2.0 * p[i, j] * sw
+        a[i, 3] = sw
+        b[i] = (p[i, 0] * p[i, 0] + p[i, 1] * p[i, 1] + p[i, 2] * p[i, 2]) * sw
+    sol = _lstsq(a, b)
+    c = sol[:3].copy()
+    r = math.sqrt(max(sol[3] + c[0] * c[0] + c[1] * c[1] + c[2] * c[2], 1e-300))
+    d = np.empty((n_pts, 3))
+    dist = np.empty(n_pts)
+    res = np.empty(n_pts)
+    if screen >= 0.0:
+        _sphere_residuals(p, c, r, d, dist, res)
+        fin, rms = _wrms(res, w)
+        if not (fin and rms <= screen):
+            return False, np.zeros(8)
+    jac = np.empty((n_pts, 4))
+    for _ in range(ITERATIONS):
+        _sphere_residuals(p, c, r, d, dist, res)
+        rw = _huber(res, w, floor)
+        for i in range(n_pts):
+            s = max(dist[i], 1e-300)
+            for j in range(3):
+                jac[i, j] = -d[i, j] / s
+            jac[i, 3] = -1.0
+        ok, step = _gn_step(jac, res, rw)
+        if not ok:
+            break
+        for j in range(3):
+            c[j] += step[j]
+        r += step[3]
+        if np.abs(step).max() < 1e-12:
+            break
+    out = np.zeros(8)
+    out[:3] = c
+    out[3] = abs(r)
+    return True, out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _largest(a):  # pragma: no cover - compiled
+    """The index of the first component of largest magnitude."""
+    k = 0
+    for j in range(1, a.shape[0]):
+        if abs(a[j]) > abs(a[k]):
+            k = j
+    return k
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _canonical_axis(a):  # pragma: no cover - compiled
+    """The sign of an axis with its largest component positive (deterministic)."""
+    a = a / math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    return -a if a[_largest(a)] < 0 else a
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _cylinder(p, w, nrm, floor, screen):  # pragma: no cover - compiled
+    n_pts = p.shape[0]
+    _, vecs = _eigh(_weighted_scatter(nrm, w))
+    a = vecs[:, 0].copy()
+    u, v = _perp_basis(a)
+    p2 = _project2(p, u, v)
+    m2 = _project2(nrm, u, v)
+    c2 = _lines_meeting_point(p2, m2, w)
+    c = c2[0] * u + c2[1] * v
+    acc = 0.0
+    for i in range(n_pts):
+        acc += w[i] * math.hypot(p2[i, 0] - c2[0], p2[i, 1] - c2[1])
+    r = acc / w.sum()
+    res = np.empty(n_pts)
+    if screen >= 0.0:
+        for i in range(n_pts):
+            res[i] = math.hypot(p2[i, 0] - c2[0], p2[i, 1] - c2[1]) - r
+        fin, rms = _wrms(res, w)
+        if not (fin and rms <= screen):
+            return False, np.zeros(8)
+    jac = np.empty((n_pts, 5))
+    for _ in range(ITERATIONS):
+        u, v = _perp_basis(a)
+        for i in range(n_pts):
+            qx, qy, qz = p[i, 0] - c[0], p[i, 1] - c[1], p[i, 2] - c[2]
+            h = qx * a[0] + qy * a[1] + qz * a[2]
+            rx, ry, rz = qx - h * a[0], qy - h * a[1], qz - h * a[2]
+            rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+            s = max(rho, 1e-300)
+            ex, ey, ez = rx / s, ry / s, rz / s
+            eu = ex * u[0] + ey * u[1] + ez * u[2]
+            ev = ex * v[0] + ey * v[1] + ez * v[2]
+            res[i] = rho - r
+            jac[i, 0] = -h * eu
+            jac[i, 1] = -h * ev
+            jac[i, 2] = -eu
+            jac[i, 3] = -ev
+            jac[i, 4] = -1.0
+        rw = _huber(res, w, floor)
+        ok, step = _gn_step(jac, res, rw)
+        if not ok:
+            break
+        a = _unit3(a + step[0] * u + step[1] * v)
+        c = c + step[2] * u + step[3] * v
+        r += step[4]
+        if np.abs(step).max() < 1e-12:
+            break
+    a = _canonical_axis(a)
+    c = c - (c[0] * a[0] + c[1] * a[1] + c[2] * a[2]) * a
+    out = np.zeros(8)
+    out[:3] = a
+    out[3:6] = c
+    out[6] = abs(r)
+    return True, out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _revolution_axis(p, w, nrm):  # pragma: no cover - compiled
+    """Axis (direction, point) of the line meeting all normal lines best."""
+    n_pts = p.shape[0]
+    l6 = np.empty((n_pts, 6))
+    for i in range(n_pts):
+        l6[i, 0], l6[i, 1], l6[i, 2] = nrm[i, 0], nrm[i, 1], nrm[i, 2]
+        l6[i, 3] = p[i, 1] * nrm[i, 2] - p[i, 2] * nrm[i, 1]
+        l6[i, 4] = p[i, 2] * nrm[i, 0] - p[i, 0] * nrm[i, 2]
+        l6[i, 5] = p[i, 0] * nrm[i, 1] - p[i, 1] * nrm[i, 0]
+    big = _weighted_scatter(l6, w)
+    aa = big[3:, 3:].copy()
+    ab = big[3:, :3].copy()
+    bb = big[:3, :3].copy()
+    vals, vecs = _eigh(bb)
+    top = 0.0
+    for j in range(3):
+        top = max(top, abs(vals[j]))
+    bb_inv = np.zeros((3, 3))
+    for j in range(3):
+        if abs(vals[j]) > 1e-10 * top:
+            for i in range(3):
+                for k in range(3):
+                    bb_inv[i, k] += vecs[i, j] * vecs[k, j] / vals[j]
+    # schur = aa - ab bb_inv ab^T (symmetric); mbar = -bb_inv ab^T a
+    t = np.zeros((3, 3))  # ab bb_inv
+    for i in range(3):
+        for k in range(3):
+            for j in range(3):
+                t[i, k] += ab[i, j] * bb_inv[j, k]
+    schur = aa.copy()
+    for i in range(3):
+        for k in range(3):
+            for j in range(3):
+                schur[i, k] -= t[i, j] * ab[k, j]
+    _, svecs = _eigh(0.5 * (schur + schur.T))
+    a = svecs[:, 0].copy()
+    abt_a = np.zeros(3)
+    for j in range(3):
+        for i in range(3):
+            abt_a[j] += ab[i, j] * a[i]
+    mbar = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            mbar[i] -= bb_inv[i, j] * abt_a[j]
+    c = np.cross(a, mbar)
+    return _unit3(a), c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _cone_start(p, w, a, c):  # pragma: no cover - compiled
+    """(ok, axis, point, r0, tan): the 2-D total least squares line
+    rho = r0 + h tan(alpha) through the (h, rho) profile about (a, c)."""
+    h, rho = _radial(p, c, a)
+    ws = w.sum()
+    m0 = 0.0
+    m1 = 0.0
+    for i in range(h.shape[0]):
+        m0 += w[i] * h[i]
+        m1 += w[i] * rho[i]
+    m0 /= ws
+    m1 /= ws
+    q = np.empty((h.shape[0], 2))
+    for i in range(h.shape[0]):
+        q[i, 0] = h[i] - m0
+        q[i, 1] = rho[i] - m1
+    _, vecs = _eigh(_weighted_scatter(q, w))
+    d0, d1 = vecs[0, 1], vecs[1, 1]
+    if d0 < 0:
+        d0, d1 = -d0, -d1
+    if abs(d0) < 1e-12:
+        return False, a, c, 0.0, 0.0
+    return True, a, c + m0 * a, m1, d1 / d0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _revolution_residual(kind, x, p, a, u, v, c, out):  # pragma: no cover - compiled
+    """Residuals of the cone (kind 3) or torus (4) with offsets `x` from the
+    start frame (a, u, v, c), into `out`."""
+    ax = _unit3(a + x[0] * u + x[1] * v)
+    if kind == 3:
+        pt = c + x[2] * u + x[3] * v
+    else:
+        pt = c + x[2] * u + x[3] * v + x[4] * a
+    h, rho = _radial(p, pt, ax)
+    if kind == 3:
+        r, t = x[4], x[5]
+        den = math.sqrt(1.0 + t * t)
+        for i in range(p.shape[0]):
+            out[i] = (rho[i] - r - h[i] * t) / den
+    else:
+        big, small = x[5], x[6]
+        for i in range(p.shape[0]):
+            out[i] = math.hypot(rho[i] - big, h[i]) - small
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _lm(kind, x0, p, w, a, u, v, c, floor):  # pragma: no cover - compiled
+    """Levenberg-Marquardt with forward-difference Jacobian and Huber weights."""
+    n_pts = p.shape[0]
+    m = x0.shape[0]
+    x = x0.copy()
+    res = np.empty(n_pts)
+    _revolution_residual(kind, x, p, a, u, v, c, res)
+    rw = _huber(res, w, floor)
+    cost = 0.0
+    for i in range(n_pts):
+        cost += rw[i] * res[i] * res[i]
+    lam = 1e-3
+    jac = np.empty((n_pts, m))
+    col = np.empty(n_pts)
+    rn = np.empty(n_pts)
+    step = np.zeros(m)
+    for _ in range(ITERATIONS):
+        for j in range(m):
+            dx = 1e-7 * max(1.0, abs(x[j]))
+            xj = x.copy()
+            xj[j] += dx
+            _revolution_residual(kind, xj, p, a, u, v, c, col)
+            for i in range(n_pts):
+                jac[i, j] = (col[i] - res[i]) / dx
+        jtj = _weighted_scatter(jac, rw)
+        jtr = np.zeros(m)
+        for i in range(n_pts):
+            for j in range(m):
+                jtr[j] += rw[i] * jac[i, j] * res[i]
+        improved = False
+        for _t in range(6):
+            lhs = jtj.copy()
+            for j in range(m):
+                lhs[j, j] += lam * (jtj[j, j] + 1e-12)
+            ok, sol = _solve(lhs, jtr)
+            if not ok:
+                break
+            step = -sol
+            xn = x + step
+            _revolution_residual(kind, xn, p, a, u, v, c, rn)
+            finite = True
+            cn = 0.0
+            for i in range(n_pts):
+                if not math.isfinite(rn[i]):
+                    finite = False
+                    break
+                cn += rw[i] * rn[i] * rn[i]
+            if finite and cn <= cost:
+                x = xn
+                res[:] = rn
+                cost = cn
+                lam = max(lam / 10.0, 1e-12)
+                improved = True
+                break
+            lam *= 10.0
+        if not improved or np.abs(step).max() < 1e-12:
+            break
+        rw = _huber(res, w, floor)
+        cost = 0.0
+        for i in range(n_pts):
+            cost += rw[i] * res[i] * res[i]
+    return x
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _cone(p, w, nrm, floor, screen):  # pragma: no cover - compiled
+    # two closed-form axes: the line meeting the normal lines best, and the
+    # direction about which the normals make one angle (the smallest
+    # eigenvector of their covariance), placed where the projected normal
+    # lines meet; the start with the smaller profile residual wins
+    n_pts = p.shape[0]
+    a1, c1 = _revolution_axis(p, w, nrm)
+    ok1, sa1, sc1, sr1, st1 = _cone_start(p, w, a1, c1)
+    ws = w.sum()
+    mean_n = np.zeros(3)
+    for i in range(n_pts):
+        for j in range(3):
+            mean_n[j] += w[i] * nrm[i, j]
+    mean_n = mean_n / ws
+    qn = np.empty((n_pts, 3))
+    for i in range(n_pts):
+        for j in range(3):
+            qn[i, j] = nrm[i, j] - mean_n[j]
+    _, vecs = _eigh(_weighted_scatter(qn, w))
+    a2 = vecs[:, 0].copy()
+    u2, v2 = _perp_basis(a2)
+    c2 = _lines_meeting_point(_project2(p, u2, v2), _project2(nrm, u2, v2), w)
+    ok2, sa2, sc2, sr2, st2 = _cone_start(p, w, a2, c2[0] * u2 + c2[1] * v2)
+    best = -1
+    best_cost = 0.0
+    res = np.empty(n_pts)
+    for k in range(2):
+        if k == 0:
+            ok, a, c, r0, tan_a = ok1, sa1, sc1, sr1, st1
+        else:
+            ok, a, c, r0, tan_a = ok2, sa2, sc2, sr2, st2
+        if not ok:
+            continue
+        hh, rr = _radial(p, c, a)
+        den = math.sqrt(1.0 + tan_a * tan_a)
+        cost = 0.0
+        for i in range(n_pts):
+            e = (rr[i] - r0 - hh[i] * tan_a) / den
+            cost += w[i] * e * e
+        if best < 0 or cost < best_cost:
+            best, best_cost = k, cost
+    if best < 0:
+        return False, np.zeros(8)
+    if best == 0:
+        a, c, r0, tan_a = sa1, sc1, sr1, st1
+    else:
+        a, c, r0, tan_a = sa2, sc2, sr2, st2
+    u, v = _perp_basis(a)
+    x0 = np.array([0.0, 0.0, 0.0, 0.0, r0, tan_a])
+    if screen >= 0.0:
+        _revolution_residual(3, x0, p, a, u, v, c, res)
+        fin, rms = _wrms(res, w)
+        if not (fin and rms <= screen):
+            return False, np.zeros(8)
+    x = _lm(3, x0, p, w, a, u, v, c, floor)
+    ax = _unit3(a + x[0] * u + x[1] * v)
+    pt = c + x[2] * u + x[3] * v
+    r, t = x[4], x[5]
+    if t < 0:
+        ax, t = -ax, -t
+    apex = pt - (r / t) * ax if abs(t) > 1e-12 else pt - 1e12 * ax
+    out = np.zeros(8)
+    out[:3] = apex
+    out[3:6] = ax
+    out[6] = math.atan(abs(t))
+    return True, out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _torus(p, w, nrm, floor, screen):  # pragma: no cover - compiled
+    n_pts = p.shape[0]
+    a, c = _revolution_axis(p, w, nrm)
+    h, rho = _radial(p, c, a)
+    # the profile circle in (rho, h): Kasa fit
+    aa = np.empty((n_pts, 3))
+    bb = np.empty(n_pts)
+    for i in range(n_pts):
+        sw = math.sqrt(w[i])
+        aa[i, 0] = 2.0 * rho[i] * sw
+        aa[i, 1] = 2.0 * h[i] * sw
+        aa[i, 2] = sw
+        bb[i] = (rho[i] * rho[i] + h[i] * h[i]) * sw
+    sol = _lstsq(aa, bb)
+    big_r, h0 = sol[0], sol[1]
+    small_r = math.sqrt(max(sol[2] + big_r * big_r + h0 * h0, 1e-300))
+    c = c + h0 * a
+    u, v = _perp_basis(a)
+    x0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, big_r, small_r])
+    if screen >= 0.0:
+        res = np.empty(n_pts)
+        _revolution_residual(4, x0, p, a, u, v, c, res)
+        fin, rms = _wrms(res, w)
+        if not (fin and rms <= screen):
+            return False, np.zeros(8)
+    x = _lm(4, x0, p, w, a, u, v, c, floor)
+    ax = _unit3(a + x[0] * u + x[1] * v)
+    ct = c + x[2] * u + x[3] * v + x[4] * a
+    out = np.zeros(8)
+    out[:3] = _canonical_axis(ax)
+    out[3:6] = ct
+    out[6] = x[5]
+    out[7] = abs(x[6])
+    return True, out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _fit_kernel(code, p, w, nrm, scale_floor, screen):  # pragma: no cover - compiled
+    """(ok, packed parameters in the units of `p`) of the fit of kind `code`
+    (`surface_measures.KIND_CODES`); `screen` < 0: no screen."""
+    n_pts = p.shape[0]
+    wsum = w.sum()
+    center = np.zeros(3)
+    for i in range(n_pts):
+        for j in range(3):
+            center[j] += w[i] * p[i, j]
+    center = center / wsum
+    q = np.empty((n_pts, 3))
+    acc = 0.0
+    for i in range(n_pts):
+        for j in range(3):
+            q[i, j] = p[i, j] - center[j]
+        acc += w[i] * (q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2])
+    scale = math.sqrt(acc / wsum)
+    if not scale > 0:
+        return False, np.zeros(8)
+    q = q / scale
+    floor = max(scale_floor / scale, 1e-12)
+    scr = screen / scale if screen >= 0.0 else -1.0
+    if code == 0:
+        ok, par = _plane(q, w, nrm, floor)
+    elif code == 1:
+        ok, par = _sphere(q, w, nrm, floor, scr)
+    elif code == 2:
+        ok, par = _cylinder(q, w, nrm, floor, scr)
+    elif code == 3:
+        ok, par = _cone(q, w, nrm, floor, scr)
+    else:
+        ok, par = _torus(q, w, nrm, floor, scr)
+    if not ok:
+        return False, par
+    # back to the units of p: points scale and shift, lengths scale
+    if code == 0:
+        par[3] = par[3] * scale + (center[0] * par[0] + center[1] * par[1] + center[2] * par[2])
+    elif code == 1:
+        par[:3] = par[:3] * scale + center
+        par[3] *= scale
+    elif code == 2:
+        par[3:6] = par[3:6] * scale + center
+        par[6] *= scale
+    elif code == 3:
+        par[:3] = par[:3] * scale + center
+    else:
+        par[3:6] = par[3:6] * scale + center
+        par[6] *= scale
+        par[7] *= scale
+    for j in range(8):
+        if not math.isfinite(par[j]):
+            return False, par
+    return True, par
+
+
+def fit_packed(code, p, w, nrm, scale_floor=0.0, screen=None):
+    """(ok, packed parameters) of the fit of kind `code`; see `surface_fitting.fit`."""
+    ok, par = _fit_kernel(
+        np.int64(code), np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(w, dtype=np.float64),
+        np.ascontiguousarray(nrm, dtype=np.float64), float(scale_floor), -1.0 if screen is None else float(screen))
+    return bool(ok), par
