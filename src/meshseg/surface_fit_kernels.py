@@ -93,16 +93,24 @@ def _eigh(a):  # pragma: no cover - compiled
                     vkp, vkq = v[k, p], v[k, q]
                     v[k, p] = c * vkp - s * vkq
                     v[k, q] = s * vkp + c * vkq
-    vals = np.empty(n)
-    for i in range(n):
-        vals[i] = m[i, i]
-    order = np.argsort(vals)
+    # ascending, ties in index order (a selection: n is at most 7)
+    taken = np.zeros(n, dtype=np.bool_)
     out_vals = np.empty(n)
     out_vecs = np.empty((n, n))
     for j in range(n):
-        out_vals[j] = vals[order[j]]
+        pick = -1
         for i in range(n):
-            out_vecs[i, j] = v[i, order[j]]
+            if not taken[i] and (pick < 0 or m[i, i] < m[pick, pick]):
+                pick = i
+        if pick < 0:  # NaN on the diagonal: keep the index order
+            for i in range(n):
+                if not taken[i]:
+                    pick = i
+                    break
+        taken[pick] = True
+        out_vals[j] = m[pick, pick]
+        for i in range(n):
+            out_vecs[i, j] = v[i, pick]
     return out_vals, out_vecs
 
 
@@ -208,9 +216,54 @@ def _lstsq(a, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _kth(x, k):  # pragma: no cover - compiled
+    """The k-th smallest of `x` (0-based; `x` is reordered): quickselect with
+    the middle element as pivot."""
+    lo, hi = 0, x.shape[0] - 1
+    while lo < hi:
+        pivot = x[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while x[i] < pivot:
+                i += 1
+            while x[j] > pivot:
+                j -= 1
+            if i <= j:
+                x[i], x[j] = x[j], x[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    return x[k]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _median_abs(r):  # pragma: no cover - compiled
+    """``numpy.median(numpy.abs(r))`` of finite `r` (NaN when one is NaN)."""
+    n = r.shape[0]
+    a = np.empty(n)
+    for i in range(n):
+        if r[i] != r[i]:
+            return math.nan
+        a[i] = abs(r[i])
+    hi = _kth(a, n // 2)
+    if n % 2:
+        return hi
+    lo = a[0]
+    for i in range(1, n // 2):  # the largest of the lower half, which _kth left below
+        if a[i] > lo:
+            lo = a[i]
+    return 0.5 * (lo + hi)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _huber(r, w, floor):  # pragma: no cover - compiled
     n = r.shape[0]
-    s = 1.4826 * np.median(np.abs(r)) if n else 0.0
+    s = 1.4826 * _median_abs(r) if n else 0.0
     s = max(s, floor)
     out = np.empty(n)
     for i in range(n):
@@ -222,21 +275,44 @@ def _huber(r, w, floor):  # pragma: no cover - compiled
 @njit(cache=True, nogil=True, error_model="numpy")
 def _perp_basis(a):  # pragma: no cover - compiled
     ln = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-    a = a / ln
-    t = np.zeros(3)
-    if abs(a[0]) < 0.9:
-        t[0] = 1.0
-    else:
-        t[1] = 1.0
-    u = np.cross(a, t)
-    u = u / math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-    return u, np.cross(a, u)
+    ax, ay, az = a[0] / ln, a[1] / ln, a[2] / ln
+    if abs(ax) < 0.9:  # a x (1, 0, 0)
+        ux, uy, uz = 0.0, az, -ay
+    else:  # a x (0, 1, 0)
+        ux, uy, uz = -az, 0.0, ax
+    lu = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / lu, uy / lu, uz / lu
+    return np.array([ux, uy, uz]), np.array([ay * uz - az * uy, az * ux - ax * uz, ax * uy - ay * ux])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _cross(a, b):  # pragma: no cover - compiled
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _comb(c, s0, u, s1, v):  # pragma: no cover - compiled
+    """``c + s0 u + s1 v`` of 3-vectors."""
+    out = np.empty(3)
+    for j in range(3):
+        out[j] = c[j] + s0 * u[j] + s1 * v[j]
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _largest_step(step):  # pragma: no cover - compiled
+    out = 0.0
+    for j in range(step.shape[0]):
+        out = max(out, abs(step[j]))
+    return out
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _unit3(x):  # pragma: no cover - compiled
     ln = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-    return x / ln if ln > 0 else x.copy()
+    if not ln > 0:
+        ln = 1.0
+    return np.array([x[0] / ln, x[1] / ln, x[2] / ln])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -315,12 +391,13 @@ def _lines_meeting_point(p2, m2, w):  # pragma: no cover - compiled
     ok, x = _solve(a, b)
     if ok:
         return x
-    out = np.zeros(2)
     ws = w.sum()
+    o0 = 0.0
+    o1 = 0.0
     for i in range(p2.shape[0]):
-        out[0] += w[i] * p2[i, 0]
-        out[1] += w[i] * p2[i, 1]
-    return out / ws
+        o0 += w[i] * p2[i, 0]
+        o1 += w[i] * p2[i, 1]
+    return np.array([o0 / ws, o1 / ws])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -367,7 +444,8 @@ def _plane(p, w, nrm, floor):  # pragma: no cover - compiled
         for i in range(n_pts):
             for j in range(3):
                 c[j] += rw[i] * p[i, j]
-        c = c / s
+        for j in range(3):
+            c[j] /= s
         for i in range(n_pts):
             for j in range(3):
                 q[i, j] = p[i, j] - c[j]
@@ -377,12 +455,14 @@ def _plane(p, w, nrm, floor):  # pragma: no cover - compiled
         if abs(side) <= 1e-12 * wn_size:  # the normals do not decide (they cancel)
             side = nv[_largest(nv)]
         if side < 0:
-            nv = -nv
+            for j in range(3):
+                nv[j] = -nv[j]
         for i in range(n_pts):
             r[i] = q[i, 0] * nv[0] + q[i, 1] * nv[1] + q[i, 2] * nv[2]
         rw = _huber(r, w, floor)
     out = np.zeros(8)
-    out[:3] = nv
+    for j in range(3):
+        out[j] = nv[j]
     out[3] = c[0] * nv[0] + c[1] * nv[1] + c[2] * nv[2]
     return True, out
 
@@ -408,7 +488,7 @@ def _sphere(p, w, nrm, floor, screen):  # pragma: no cover - compiled
         a[i, 3] = sw
         b[i] = (p[i, 0] * p[i, 0] + p[i, 1] * p[i, 1] + p[i, 2] * p[i, 2]) * sw
     sol = _lstsq(a, b)
-    c = sol[:3].copy()
+    c = np.array([sol[0], sol[1], sol[2]])
     r = math.sqrt(max(sol[3] + c[0] * c[0] + c[1] * c[1] + c[2] * c[2], 1e-300))
     d = np.empty((n_pts, 3))
     dist = np.empty(n_pts)
@@ -433,10 +513,11 @@ def _sphere(p, w, nrm, floor, screen):  # pragma: no cover - compiled
         for j in range(3):
             c[j] += step[j]
         r += step[3]
-        if np.abs(step).max() < 1e-12:
+        if _largest_step(step) < 1e-12:
             break
     out = np.zeros(8)
-    out[:3] = c
+    for j in range(3):
+        out[j] = c[j]
     out[3] = abs(r)
     return True, out
 
@@ -454,8 +535,10 @@ def _largest(a):  # pragma: no cover - compiled
 @njit(cache=True, nogil=True, error_model="numpy")
 def _canonical_axis(a):  # pragma: no cover - compiled
     """The sign of an axis with its largest component positive (deterministic)."""
-    a = a / math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-    return -a if a[_largest(a)] < 0 else a
+    ln = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    if a[_largest(a)] < 0:
+        ln = -ln
+    return np.array([a[0] / ln, a[1] / ln, a[2] / ln])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -467,7 +550,7 @@ def _cylinder(p, w, nrm, floor, screen):  # pragma: no cover - compiled
     p2 = _project2(p, u, v)
     m2 = _project2(nrm, u, v)
     c2 = _lines_meeting_point(p2, m2, w)
-    c = c2[0] * u + c2[1] * v
+    c = _comb(np.zeros(3), c2[0], u, c2[1], v)
     acc = 0.0
     for i in range(n_pts):
         acc += w[i] * math.hypot(p2[i, 0] - c2[0], p2[i, 1] - c2[1])
@@ -501,16 +584,17 @@ def _cylinder(p, w, nrm, floor, screen):  # pragma: no cover - compiled
         ok, step = _gn_step(jac, res, rw)
         if not ok:
             break
-        a = _unit3(a + step[0] * u + step[1] * v)
-        c = c + step[2] * u + step[3] * v
+        a = _unit3(_comb(a, step[0], u, step[1], v))
+        c = _comb(c, step[2], u, step[3], v)
         r += step[4]
-        if np.abs(step).max() < 1e-12:
+        if _largest_step(step) < 1e-12:
             break
     a = _canonical_axis(a)
-    c = c - (c[0] * a[0] + c[1] * a[1] + c[2] * a[2]) * a
+    ca = c[0] * a[0] + c[1] * a[1] + c[2] * a[2]
     out = np.zeros(8)
-    out[:3] = a
-    out[3:6] = c
+    for j in range(3):
+        out[j] = a[j]
+        out[3 + j] = c[j] - ca * a[j]  # the axis point nearest the frame's origin
     out[6] = abs(r)
     return True, out
 
@@ -550,7 +634,11 @@ def _revolution_axis(p, w, nrm):  # pragma: no cover - compiled
         for k in range(3):
             for j in range(3):
                 schur[i, k] -= t[i, j] * ab[k, j]
-    _, svecs = _eigh(0.5 * (schur + schur.T))
+    sym = np.empty((3, 3))
+    for i in range(3):
+        for k in range(3):
+            sym[i, k] = 0.5 * (schur[i, k] + schur[k, i])
+    _, svecs = _eigh(sym)
     a = svecs[:, 0].copy()
     abt_a = np.zeros(3)
     for j in range(3):
@@ -560,8 +648,7 @@ def _revolution_axis(p, w, nrm):  # pragma: no cover - compiled
     for i in range(3):
         for j in range(3):
             mbar[i] -= bb_inv[i, j] * abt_a[j]
-    c = np.cross(a, mbar)
-    return _unit3(a), c
+    return _unit3(a), _cross(a, mbar)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -587,18 +674,18 @@ def _cone_start(p, w, a, c):  # pragma: no cover - compiled
         d0, d1 = -d0, -d1
     if abs(d0) < 1e-12:
         return False, a, c, 0.0, 0.0
-    return True, a, c + m0 * a, m1, d1 / d0
+    return True, a, _comb(c, m0, a, 0.0, a), m1, d1 / d0
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _revolution_residual(kind, x, p, a, u, v, c, out):  # pragma: no cover - compiled
     """Residuals of the cone (kind 3) or torus (4) with offsets `x` from the
     start frame (a, u, v, c), into `out`."""
-    ax = _unit3(a + x[0] * u + x[1] * v)
-    if kind == 3:
-        pt = c + x[2] * u + x[3] * v
-    else:
-        pt = c + x[2] * u + x[3] * v + x[4] * a
+    ax = _unit3(_comb(a, x[0], u, x[1], v))
+    pt = _comb(c, x[2], u, x[3], v)
+    if kind == 4:
+        for j in range(3):
+            pt[j] += x[4] * a[j]
     h, rho = _radial(p, pt, ax)
     if kind == 3:
         r, t = x[4], x[5]
@@ -649,8 +736,10 @@ def _lm(kind, x0, p, w, a, u, v, c, floor):  # pragma: no cover - compiled
             ok, sol = _solve(lhs, jtr)
             if not ok:
                 break
-            step = -sol
-            xn = x + step
+            xn = np.empty(m)
+            for j in range(m):
+                step[j] = -sol[j]
+                xn[j] = x[j] + step[j]
             _revolution_residual(kind, xn, p, a, u, v, c, rn)
             finite = True
             cn = 0.0
@@ -667,7 +756,7 @@ def _lm(kind, x0, p, w, a, u, v, c, floor):  # pragma: no cover - compiled
                 improved = True
                 break
             lam *= 10.0
-        if not improved or np.abs(step).max() < 1e-12:
+        if not improved or _largest_step(step) < 1e-12:
             break
         rw = _huber(res, w, floor)
         cost = 0.0
@@ -690,16 +779,15 @@ def _cone(p, w, nrm, floor, screen):  # pragma: no cover - compiled
     for i in range(n_pts):
         for j in range(3):
             mean_n[j] += w[i] * nrm[i, j]
-    mean_n = mean_n / ws
     qn = np.empty((n_pts, 3))
     for i in range(n_pts):
         for j in range(3):
-            qn[i, j] = nrm[i, j] - mean_n[j]
+            qn[i, j] = nrm[i, j] - mean_n[j] / ws
     _, vecs = _eigh(_weighted_scatter(qn, w))
     a2 = vecs[:, 0].copy()
     u2, v2 = _perp_basis(a2)
     c2 = _lines_meeting_point(_project2(p, u2, v2), _project2(nrm, u2, v2), w)
-    ok2, sa2, sc2, sr2, st2 = _cone_start(p, w, a2, c2[0] * u2 + c2[1] * v2)
+    ok2, sa2, sc2, sr2, st2 = _cone_start(p, w, a2, _comb(np.zeros(3), c2[0], u2, c2[1], v2))
     best = -1
     best_cost = 0.0
     res = np.empty(n_pts)
@@ -732,15 +820,19 @@ def _cone(p, w, nrm, floor, screen):  # pragma: no cover - compiled
         if not (fin and rms <= screen):
             return False, np.zeros(8)
     x = _lm(3, x0, p, w, a, u, v, c, floor)
-    ax = _unit3(a + x[0] * u + x[1] * v)
-    pt = c + x[2] * u + x[3] * v
+    ax = _unit3(_comb(a, x[0], u, x[1], v))
+    pt = _comb(c, x[2], u, x[3], v)
     r, t = x[4], x[5]
-    if t < 0:
-        ax, t = -ax, -t
-    apex = pt - (r / t) * ax if abs(t) > 1e-12 else pt - 1e12 * ax
+    if t < 0:  # the apex is on the other side: flip the axis
+        for j in range(3):
+            ax[j] = -ax[j]
+        t = -t
+    # apex: where the radius r + h t reaches 0
+    back = r / t if abs(t) > 1e-12 else 1e12
     out = np.zeros(8)
-    out[:3] = apex
-    out[3:6] = ax
+    for j in range(3):
+        out[j] = pt[j] - back * ax[j]
+        out[3 + j] = ax[j]
     out[6] = math.atan(abs(t))
     return True, out
 
@@ -762,7 +854,7 @@ def _torus(p, w, nrm, floor, screen):  # pragma: no cover - compiled
     sol = _lstsq(aa, bb)
     big_r, h0 = sol[0], sol[1]
     small_r = math.sqrt(max(sol[2] + big_r * big_r + h0 * h0, 1e-300))
-    c = c + h0 * a
+    c = _comb(c, h0, a, 0.0, a)
     u, v = _perp_basis(a)
     x0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, big_r, small_r])
     if screen >= 0.0:
@@ -772,75 +864,54 @@ def _torus(p, w, nrm, floor, screen):  # pragma: no cover - compiled
         if not (fin and rms <= screen):
             return False, np.zeros(8)
     x = _lm(4, x0, p, w, a, u, v, c, floor)
-    ax = _unit3(a + x[0] * u + x[1] * v)
-    ct = c + x[2] * u + x[3] * v + x[4] * a
+    ax = _canonical_axis(_unit3(_comb(a, x[0], u, x[1], v)))
+    ct = _comb(c, x[2], u, x[3], v)
     out = np.zeros(8)
-    out[:3] = _canonical_axis(ax)
-    out[3:6] = ct
+    for j in range(3):
+        out[j] = ax[j]
+        out[3 + j] = ct[j] + x[4] * a[j]
     out[6] = x[5]
     out[7] = abs(x[6])
     return True, out
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _fit_kernel(code, p, w, nrm, scale_floor, screen):  # pragma: no cover - compiled
-    """(ok, packed parameters in the units of `p`) of the fit of kind `code`
-    (`surface_measures.KIND_CODES`); `screen` < 0: no screen."""
-    n_pts = p.shape[0]
-    wsum = w.sum()
-    center = np.zeros(3)
-    for i in range(n_pts):
-        for j in range(3):
-            center[j] += w[i] * p[i, j]
-    center = center / wsum
-    q = np.empty((n_pts, 3))
-    acc = 0.0
-    for i in range(n_pts):
-        for j in range(3):
-            q[i, j] = p[i, j] - center[j]
-        acc += w[i] * (q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2])
-    scale = math.sqrt(acc / wsum)
-    if not scale > 0:
-        return False, np.zeros(8)
-    q = q / scale
-    floor = max(scale_floor / scale, 1e-12)
-    scr = screen / scale if screen >= 0.0 else -1.0
-    if code == 0:
-        ok, par = _plane(q, w, nrm, floor)
-    elif code == 1:
-        ok, par = _sphere(q, w, nrm, floor, scr)
-    elif code == 2:
-        ok, par = _cylinder(q, w, nrm, floor, scr)
-    elif code == 3:
-        ok, par = _cone(q, w, nrm, floor, scr)
-    else:
-        ok, par = _torus(q, w, nrm, floor, scr)
-    if not ok:
-        return False, par
-    # back to the units of p: points scale and shift, lengths scale
-    if code == 0:
-        par[3] = par[3] * scale + (center[0] * par[0] + center[1] * par[1] + center[2] * par[2])
-    elif code == 1:
-        par[:3] = par[:3] * scale + center
-        par[3] *= scale
-    elif code == 2:
-        par[3:6] = par[3:6] * scale + center
-        par[6] *= scale
-    elif code == 3:
-        par[:3] = par[:3] * scale + center
-    else:
-        par[3:6] = par[3:6] * scale + center
-        par[6] *= scale
-        par[7] *= scale
-    for j in range(8):
-        if not math.isfinite(par[j]):
-            return False, par
-    return True, par
+_KERNELS = (_plane, _sphere, _cylinder, _cone, _torus)  # by `surface_measures.KIND_CODES`
 
 
 def fit_packed(code, p, w, nrm, scale_floor=0.0, screen=None):
-    """(ok, packed parameters) of the fit of kind `code`; see `surface_fitting.fit`."""
-    ok, par = _fit_kernel(
-        np.int64(code), np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(w, dtype=np.float64),
-        np.ascontiguousarray(nrm, dtype=np.float64), float(scale_floor), -1.0 if screen is None else float(screen))
-    return bool(ok), par
+    """(ok, packed parameters in the units of `p`) of the fit of kind `code`
+    (`surface_measures.KIND_CODES`); see `surface_fitting.fit`.
+
+    The points go into the unit frame here (centred on their weighted
+    centroid, scaled by their weighted RMS radius), the kind's kernel fits
+    them, and its parameters come back: points scale and shift, lengths
+    scale, directions and angles stay.
+    """
+    p = np.asarray(p, dtype=np.float64)
+    w = np.ascontiguousarray(w, dtype=np.float64)
+    nrm = np.ascontiguousarray(nrm, dtype=np.float64)
+    wsum = float(w.sum())
+    center = (w @ p) / wsum
+    q = p - center
+    scale = math.sqrt(float(w @ np.einsum("ij,ij->i", q, q)) / wsum)
+    if not scale > 0:
+        return False, np.zeros(8)
+    q = np.ascontiguousarray(q / scale)
+    floor = max(float(scale_floor) / scale, 1e-12)
+    with np.errstate(all="ignore"):
+        if code == 0:
+            ok, par = _plane(q, w, nrm, floor)
+        else:
+            ok, par = _KERNELS[code](q, w, nrm, floor, -1.0 if screen is None else float(screen) / scale)
+        if not ok:
+            return False, par
+        if code == 0:
+            par[3] = par[3] * scale + float(center @ par[:3])
+        else:
+            at = 3 if code in (2, 4) else 0  # where the point, centre or apex is
+            par[at:at + 3] = par[at:at + 3] * scale + center
+            if code == 1:
+                par[3] *= scale
+            elif code != 3:
+                par[6:8] *= scale
+    return bool(np.all(np.isfinite(par))), par
