@@ -875,6 +875,34 @@ def _torus(p, w, nrm, floor, screen):  # pragma: no cover - compiled
     return True, out
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _frame(p, w):  # pragma: no cover - compiled
+    """(ok, points in the unit frame, its centre, its scale): centred on the
+    weighted centroid, scaled by the weighted RMS radius (ok False when that
+    is not positive)."""
+    n_pts = p.shape[0]
+    wsum = w.sum()
+    center = np.zeros(3)
+    for i in range(n_pts):
+        for j in range(3):
+            center[j] += w[i] * p[i, j]
+    for j in range(3):
+        center[j] /= wsum
+    q = np.empty((n_pts, 3))
+    acc = 0.0
+    for i in range(n_pts):
+        for j in range(3):
+            q[i, j] = p[i, j] - center[j]
+        acc += w[i] * (q[i, 0] * q[i, 0] + q[i, 1] * q[i, 1] + q[i, 2] * q[i, 2])
+    scale = math.sqrt(acc / wsum)
+    if not scale > 0:
+        return False, q, center, 1.0
+    for i in range(n_pts):
+        for j in range(3):
+            q[i, j] /= scale
+    return True, q, center, scale
+
+
 _KERNELS = (_plane, _sphere, _cylinder, _cone, _torus)  # by `surface_measures.KIND_CODES`
 
 
@@ -887,16 +915,11 @@ def fit_packed(code, p, w, nrm, scale_floor=0.0, screen=None):
     them, and its parameters come back: points scale and shift, lengths
     scale, directions and angles stay.
     """
-    p = np.asarray(p, dtype=np.float64)
     w = np.ascontiguousarray(w, dtype=np.float64)
-    nrm = np.ascontiguousarray(nrm, dtype=np.float64)
-    wsum = float(w.sum())
-    center = (w @ p) / wsum
-    q = p - center
-    scale = math.sqrt(float(w @ np.einsum("ij,ij->i", q, q)) / wsum)
-    if not scale > 0:
+    ok, q, center, scale = _frame(np.ascontiguousarray(p, dtype=np.float64), w)
+    if not ok:
         return False, np.zeros(8)
-    q = np.ascontiguousarray(q / scale)
+    nrm = np.ascontiguousarray(nrm, dtype=np.float64)
     floor = max(float(scale_floor) / scale, 1e-12)
     with np.errstate(all="ignore"):
         if code == 0:

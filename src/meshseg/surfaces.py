@@ -376,7 +376,9 @@ class SurfaceMesh:
         `gathered`, the (vid, w, nrm, tri) of `gather`): the full vertex
         data, a sample of it for fitting and screening (every k-th vertex by
         id, and the faces whose smallest vertex is among them: the same
-        whatever the order of the faces), and the RMS edge length."""
+        whatever the order of the faces), the RMS edge length, the shape
+        factor (see `ratio`) and a memo of what the fits compute once for
+        all kinds (the sample's normal turn)."""
         vid, w, nrm, tri = self.gather(fidx) if gathered is None else gathered
         fa = self.areas[fidx]
         es = self.edge_sq[fidx]
@@ -388,7 +390,7 @@ class SurfaceMesh:
         shape = math.sqrt(float(fw[good] @ g) / float(fw[good].sum())) if good.any() else 0.0
         full = (fidx, vid, w, nrm, tri)
         if vid.shape[0] <= MAX_FIT_POINTS:
-            return full, full, ebar, shape
+            return full, full, ebar, shape, {}
         step = int(math.ceil(vid.shape[0] / MAX_FIT_POINTS))
         keep = np.zeros(vid.shape[0], dtype=bool)
         keep[::step] = True
@@ -400,7 +402,7 @@ class SurfaceMesh:
         used |= keep
         new = np.cumsum(used) - 1
         sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
-        return full, sample, ebar, shape
+        return full, sample, ebar, shape, {}
 
     def fit_kind(self, kind, prep, first=False, screen_all=False):
         """(parameters, measures on the sample) of one kind, or (None, None).
@@ -414,7 +416,10 @@ class SurfaceMesh:
             return None, None
         screen = None
         if kind in ("cone", "torus") or (screen_all and kind != "plane"):
-            screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * self.turn(snrm, stri))
+            memo = prep[4]  # the sample's turn, computed once for all kinds
+            if "turn" not in memo:
+                memo["turn"] = self.turn(snrm, stri)
+            screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * memo["turn"])
         floor = self.floor if first else self.floor + self.noise
         par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=floor, screen=screen)
         if par is None:
@@ -446,7 +451,7 @@ class SurfaceMesh:
         two triangles is a plane whatever its fit.
         """
         prep = cache["_prep"] if cache else self.prepare(fidx)
-        full, sample, _, shape = prep
+        full, sample, _, shape = prep[:4]
         n = int(full[1].shape[0])
         small = force_small and fidx.shape[0] <= 2
         best = None
