@@ -139,3 +139,52 @@ def test_cli_preset_and_explicit_options(capsys, tmp_path):
     code = main(["segment", str(path), "-o", str(tmp_path / "c"), "--surfaces", "--format", "seg"])
     out, err = capsys.readouterr()
     assert code == 0 and "stage 4:" in out
+
+
+def _sheet(n=16, amp=0.5):
+    """A coarsely tessellated smooth height field (a freeform patch)."""
+    xs = np.linspace(0.0, 3.0, n + 1)
+    x, y = np.meshgrid(xs, xs, indexing="ij")
+    z = amp * np.sin(1.3 * x + 0.4) * np.cos(0.9 * y) + 0.2 * x * y / 3.0
+    v = np.c_[x.ravel(), y.ravel(), z.ravel()]
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    f = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return v, f
+
+
+def test_unexplained_pieces_of_a_freeform_patch_are_united_and_recorded():
+    from meshseg.surface_fitting import N_PARAMETERS
+    from meshseg.surface_merging import SUPPORT, surface_merging, unite_unexplained
+    from meshseg.surfaces import SurfaceMesh, measure_noise, region_face_lists
+
+    v, f = _sheet()
+    stage1 = meshseg.segment(v, f, tri_angle=10.0, lsc=True, region_angle=None, trim_angle=None)
+    mesh = SurfaceMesh(np.asarray(v, float), np.asarray(f, np.int64))
+    measure_noise(mesh, stage1.labels)
+    pairs = stage1.topology.face_pairs
+    mosaic, record = surface_merging(mesh, stage1.labels, pairs)
+    out, rec = unite_unexplained(mesh, mosaic, record, pairs, 10.0)
+    assert np.array_equal(rec.labels_at(), out)
+    assert np.array_equal(rec.labels_at(record.n_merges), mosaic)
+    added = rec.n_merges - record.n_merges
+    assert added > 0 and out.max() + 1 == mosaic.max() + 1 - added
+    assert set(rec.kinds[record.n_merges:]) == {"freeform"} and np.isnan(rec.ratios[record.n_merges:]).all()
+    # only regions no surface explained were united ...
+    lists = region_face_lists(mosaic, int(mosaic.max()) + 1)
+    groups = {}
+    for r, fidx in enumerate(lists):
+        groups.setdefault(int(out[fidx[0]]), []).append(r)
+    for group in groups.values():
+        for r in group if len(group) > 1 else ():
+            kind = mesh.select(lists[r], force_small=False)[0]
+            assert kind == "freeform" or np.unique(f[lists[r]]).shape[0] < SUPPORT * N_PARAMETERS[kind]
+    # ... across edges of at most 10 degrees
+    a, b = pairs[:, 0], pairs[:, 1]
+    joined = (mosaic[a] != mosaic[b]) & (out[a] == out[b])
+    cos = np.einsum("ij,ij->i", mesh.normals[a[joined]], mesh.normals[b[joined]])
+    assert joined.any() and np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).max() <= 10.0 + 1e-9
+    # the preset does the same
+    seg = meshseg.segment(v, f, **meshseg.PRESETS["cad"])
+    assert seg.n_regions < mosaic.max() + 1
+    assert np.array_equal(seg.surface_merges.labels_at(), seg.labels)

@@ -430,9 +430,10 @@ def _merge_surfaces(ctx, labels, tri_angle):
     A region left freeform after merging is cut again by stage 1 (LSC on)
     restricted to its own faces at half the angle (down to 1/8 of
     `tri_angle`), and merging runs again from the new regions; the record
-    is that of the last round (docs/ALGORITHM.md, S9).
+    is that of the last round (docs/ALGORITHM.md, S9). Last, adjacent
+    regions no surface explains are united where they meet smoothly (S16).
     """
-    from .surface_merging import surface_merging
+    from .surface_merging import surface_merging, unite_unexplained
     from .surfaces import SurfaceMesh, measure_noise
 
     mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
@@ -459,6 +460,7 @@ def _merge_surfaces(ctx, labels, tri_angle):
         key = np.where(inside, k + roots, out)
         start = relabel_first_appearance(key)
         out, record = surface_merging(mesh, start, pairs)
+    out, record = unite_unexplained(mesh, out, record, pairs, tri_angle)
     if ctx.exponent:  # the noise in the input's units
         record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))
     return out, record
