@@ -155,7 +155,8 @@ def _sheet(n=16, amp=0.5):
 
 def test_unexplained_pieces_of_a_freeform_patch_are_united_and_recorded():
     from meshseg.surface_fitting import N_PARAMETERS
-    from meshseg.surface_merging import SUPPORT, surface_merging, unite_unexplained
+    from meshseg.surface_merging import SUPPORT, surface_merging
+    from meshseg.surface_refinement import unite_unexplained
     from meshseg.surfaces import SurfaceMesh, measure_noise, region_face_lists
 
     v, f = _sheet()
@@ -188,3 +189,35 @@ def test_unexplained_pieces_of_a_freeform_patch_are_united_and_recorded():
     seg = meshseg.segment(v, f, **meshseg.PRESETS["cad"])
     assert seg.n_regions < mosaic.max() + 1
     assert np.array_equal(seg.surface_merges.labels_at(), seg.labels)
+
+
+def test_faces_of_an_unexplained_region_move_to_the_surface_beside_them():
+    from meshseg.surface_merging import SurfaceMerges
+    from meshseg.surface_refinement import reassign_faces
+    from meshseg.surfaces import SurfaceMesh, measure_noise
+
+    m = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=24)
+    v, f = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+    nz = m.face_normals[:, 2]
+    side = np.flatnonzero(np.abs(nz) < 0.5)
+    angle = np.arctan2(m.triangles_center[side, 1], m.triangles_center[side, 0])
+    labels = np.where(nz > 0.5, 0, np.where(nz < -0.5, 1, 2))
+    piece = side[np.argsort(angle)[:4]]  # four side faces: about as many vertices as a cylinder has parameters
+    labels[piece] = 3
+    mesh = SurfaceMesh(v, f)
+    measure_noise(mesh, labels)
+    pairs = meshseg.segment(v, f, region_angle=None, trim_angle=None).topology.face_pairs
+    record = SurfaceMerges(labels, np.zeros((0, 2), np.int64), np.zeros(0, "<U8"), np.zeros(0), mesh.noise)
+    out, rec = reassign_faces(mesh, labels, record, pairs)
+    assert out.max() + 1 == 3
+    assert _same_partition(out, np.where(labels == 3, 2, labels))
+    assert sorted(rec.moves[:, 0].tolist()) == sorted(piece.tolist()) and set(rec.moves[:, 1].tolist()) == {2}
+    assert np.array_equal(rec.labels_at(), out)
+    assert np.array_equal(rec.labels_at(0), meshseg.labels.relabel_first_appearance(labels))
+    # two triangles of a cap, split off too, go back to their plane and not to the side's cylinder
+    top = np.flatnonzero(nz > 0.5)
+    labels[top[:2]] = 4
+    out2, rec2 = reassign_faces(mesh, labels, record.__class__(labels, record.merges, record.kinds, record.ratios,
+                                                                 mesh.noise), pairs)
+    assert _same_partition(out2, np.where(labels == 3, 2, np.where(labels == 4, 0, labels)))
+    assert np.array_equal(rec2.labels_at(), out2)

@@ -431,9 +431,11 @@ def _merge_surfaces(ctx, labels, tri_angle):
     restricted to its own faces at half the angle (down to 1/8 of
     `tri_angle`), and merging runs again from the new regions; the record
     is that of the last round (docs/ALGORITHM.md, S9). Last, adjacent
-    regions no surface explains are united where they meet smoothly (S16).
+    regions no surface explains are united where they meet smoothly (S16)
+    and their faces move to the surfaces beside them that fit them (S17).
     """
-    from .surface_merging import surface_merging, unite_unexplained
+    from .surface_merging import surface_merging
+    from .surface_refinement import reassign_faces, unite_unexplained
     from .surfaces import SurfaceMesh, measure_noise
 
     mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
@@ -461,6 +463,7 @@ def _merge_surfaces(ctx, labels, tri_angle):
         start = relabel_first_appearance(key)
         out, record = surface_merging(mesh, start, pairs)
     out, record = unite_unexplained(mesh, out, record, pairs, tri_angle)
+    out, record = reassign_faces(mesh, out, record, pairs)
     if ctx.exponent:  # the noise in the input's units
         record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))
     return out, record

@@ -25,9 +25,8 @@ by ``GROWTH`` since its last fit. With measured noise, a union takes a kind
 of p parameters only with ``SUPPORT * p`` vertices or more (the plane
 any), and closed-form cylinders and spheres are screened before iterating.
 
-After merging, adjacent regions that no surface explains (a kind of p
-parameters on fewer than ``SUPPORT * p`` vertices, or none) and that meet
-smoothly are united into freeform regions (`unite_unexplained`, S16).
+After merging, `meshseg.surface_refinement` unites the regions no surface
+explains and moves their faces to the surfaces beside them (S16-S17).
 
 Each merge is recorded (`SurfaceMerges`): the two regions, the new region
 id (``k, k + 1, ...`` after the ``k`` starting regions), the kind and the
@@ -54,7 +53,7 @@ from .surface_batch import gather_many, shapes_many
 from .surface_fitting import KINDS, N_PARAMETERS
 from .surfaces import MAX_FIT_POINTS, SurfaceMesh, _subset, region_order, small_planes
 
-__all__ = ["SurfaceMerges", "surface_merging", "unite_unexplained"]
+__all__ = ["SurfaceMerges", "surface_merging"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +75,9 @@ class SurfaceMerges:
         `unite_unexplained`).
     noise : float
         The measured noise the tolerances were derived from.
+    moves : (q, 2) int64
+        Faces moved after the merges (`surface_refinement.reassign_faces`),
+        in order: (face, the id of the region it joins).
     """
 
     start_labels: np.ndarray
@@ -83,6 +85,7 @@ class SurfaceMerges:
     kinds: np.ndarray
     ratios: np.ndarray
     noise: float
+    moves: np.ndarray = None
 
     @property
     def n_merges(self) -> int:
@@ -103,19 +106,24 @@ class SurfaceMerges:
         return parent[:k]
 
     def labels_at(self, n_merges=None) -> np.ndarray:
-        """The labels after the first `n_merges` merges (all by default),
-        numbered ``0..`` by first appearance."""
+        """The labels after the first `n_merges` merges (all by default,
+        and then the face moves too), numbered ``0..`` by first appearance."""
         s = self.n_merges if n_merges is None else int(n_merges)
         if not 0 <= s <= self.n_merges:
             raise ValueError(f"`n_merges` must be in 0..{self.n_merges}, got {n_merges}")
-        return relabel_first_appearance(_replace(self, s).live_ids()[self.start_labels])
+        ids = _replace(self, s).live_ids()[self.start_labels]
+        if n_merges is None and self.moves is not None and self.moves.shape[0]:
+            ids = ids.copy()
+            ids[self.moves[:, 0]] = self.moves[:, 1]
+        return relabel_first_appearance(ids)
 
 
 def _replace(record, s):
     """`record` cut to its first `s` merges."""
     if s == record.n_merges:
         return record
-    return SurfaceMerges(record.start_labels, record.merges[:s], record.kinds[:s], record.ratios[:s], record.noise)
+    return SurfaceMerges(record.start_labels, record.merges[:s], record.kinds[:s], record.ratios[:s], record.noise,
+                         None)
 
 
 GROWTH = 1.25  # a region is fitted again once its area has grown this much since its last fit
@@ -425,90 +433,3 @@ class _State:
             self.base_area.pop(r, None)
             self.epoch.pop(r, None)
 
-
-def unite_unexplained(mesh, labels, record, face_pairs, angle):
-    """Unite adjacent regions that no surface explains, where they meet smoothly.
-
-    After merging (docs/ALGORITHM.md, S16), a region *explains* its faces
-    when its kind of p parameters (`SurfaceMesh.select`) rests on at least
-    ``SUPPORT * p`` vertices, the rule of S13 (a fit with about as many
-    parameters as points passes through them whatever the surface). A
-    smooth freeform patch comes out of pairwise merging as a mosaic of
-    such unexplained pieces (small cylinders and planes of four to six
-    vertices): two adjacent unexplained or freeform regions whose every
-    shared edge has a dihedral angle of at most `angle` (stage 1's angle:
-    faces that close are one surface to stage 1) become one freeform
-    region. The unions are appended to the record (kind ``"freeform"``,
-    ratio NaN), so that ``record.labels_at()`` gives the new labels.
-
-    Returns
-    -------
-    labels : (m,) int64
-    record : SurfaceMerges
-    """
-    from .surfaces import region_face_lists
-
-    labels = np.asarray(labels, dtype=np.int64)
-    if labels.size == 0:
-        return labels, record
-    k = int(labels.max()) + 1
-    faces = mesh.faces
-    lists = region_face_lists(labels, k)
-    loose = np.zeros(k, dtype=bool)
-    for r, fidx in enumerate(lists):
-        kind = mesh.select(fidx, force_small=False)[0]
-        n = np.unique(faces[fidx]).shape[0]
-        loose[r] = kind == "freeform" or n < SUPPORT * N_PARAMETERS[kind]
-    pairs = np.asarray(face_pairs, dtype=np.int64).reshape(-1, 2)
-    a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
-    cross = a != b
-    if not cross.any() or not loose.any():
-        return labels, record
-    na, nb = mesh.normals[pairs[cross, 0]], mesh.normals[pairs[cross, 1]]
-    cos = np.clip(np.einsum("ij,ij->i", na, nb), -1.0, 1.0)
-    dihedral = np.degrees(np.arccos(cos))
-    dihedral[mesh.degenerate[pairs[cross, 0]] | mesh.degenerate[pairs[cross, 1]]] = 180.0
-    lo, hi = np.minimum(a, b)[cross], np.maximum(a, b)[cross]
-    key, inv = np.unique(lo * k + hi, return_inverse=True)
-    worst = np.zeros(key.shape[0])
-    np.maximum.at(worst, inv.ravel(), dihedral)
-    pa, pb = key // k, key % k
-    join = loose[pa] & loose[pb] & (worst <= angle)
-    if not join.any():
-        return labels, record
-    parent = np.arange(k)
-
-    def root(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for x, y in zip(pa[join].tolist(), pb[join].tolist()):
-        rx, ry = root(x), root(y)
-        if rx != ry:
-            parent[max(rx, ry)] = min(rx, ry)
-    groups = {}
-    for r in range(k):
-        groups.setdefault(root(r), []).append(r)
-    # the record's id of each current region, then its unions in order
-    live = record.live_ids()[record.start_labels]
-    current = np.empty(k, dtype=np.int64)
-    current[labels] = live
-    k0 = int(record.start_labels.max()) + 1
-    merges, kinds, ratios = [record.merges], [record.kinds], [record.ratios]
-    next_id = k0 + record.n_merges
-    added = []
-    for members in sorted(g for g in groups.values() if len(g) > 1):
-        cur = int(current[members[0]])
-        for r in members[1:]:
-            added.append((cur, int(current[r])))
-            cur = next_id
-            next_id += 1
-    if added:
-        merges.append(np.array(added, dtype=np.int64))
-        kinds.append(np.full(len(added), "freeform", dtype="<U8"))
-        ratios.append(np.full(len(added), np.nan))
-    record = SurfaceMerges(record.start_labels, np.concatenate(merges).reshape(-1, 2), np.concatenate(kinds),
-                           np.concatenate(ratios), record.noise)
-    return record.labels_at(), record

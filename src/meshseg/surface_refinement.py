@@ -1,0 +1,250 @@
+"""After surface merging: what no surface explains (docs/ALGORITHM.md, S16-S17).
+
+Pairwise merging (`meshseg.surface_merging`) leaves two kinds of small
+regions behind on clean CAD tessellations: the pieces of a smooth freeform
+patch (a mosaic of small cylinders and planes, each through about as many
+vertices as it has parameters) and a few faces where two surfaces meet
+tangentially (two fillets, two chamfers), which stage 1 joined and no one
+surface fits. A region *explains* its faces when its kind of p parameters
+(`SurfaceMesh.select`) rests on at least ``SUPPORT * p`` vertices, the
+rule of S13. Then:
+
+* `unite_unexplained` (S16): adjacent unexplained regions that meet
+  smoothly (every shared edge within stage 1's angle) become one freeform
+  region;
+* `reassign_faces` (S17): a face of an unexplained region moves to an
+  adjacent explained region when that region's surface, extended over the
+  face, stays within tolerance; best fit first, and a moved face's
+  neighbours become candidates in turn.
+
+Both are recorded in the `SurfaceMerges` record (unions as merges of kind
+``"freeform"``, moves as `SurfaceMerges.moves`), so that
+``record.labels_at()`` gives the final labels.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from . import surface_measures as sm
+from .surface_fitting import N_PARAMETERS
+from .surface_merging import SUPPORT, SurfaceMerges
+from .surfaces import region_face_lists
+
+__all__ = ["region_surfaces", "unite_unexplained", "reassign_faces"]
+
+
+def region_surfaces(mesh, labels, k):
+    """(kind, parameters, explained) of every region ``0..k-1`` of `labels`."""
+    out = []
+    for fidx in region_face_lists(labels, k):
+        if fidx.shape[0] == 0:
+            out.append(("freeform", {}, False))
+            continue
+        kind, par = mesh.select(fidx, force_small=False)[:2]
+        n = np.unique(mesh.faces[fidx]).shape[0]
+        out.append((kind, par, kind != "freeform" and n >= SUPPORT * N_PARAMETERS[kind]))
+    return out
+
+
+def unite_unexplained(mesh, labels, record, face_pairs, angle):
+    """Unite adjacent regions that no surface explains, where they meet smoothly.
+
+    After merging (docs/ALGORITHM.md, S16), a region *explains* its faces
+    when its kind of p parameters (`SurfaceMesh.select`) rests on at least
+    ``SUPPORT * p`` vertices, the rule of S13 (a fit with about as many
+    parameters as points passes through them whatever the surface). A
+    smooth freeform patch comes out of pairwise merging as a mosaic of
+    such unexplained pieces (small cylinders and planes of four to six
+    vertices): two adjacent unexplained or freeform regions whose every
+    shared edge has a dihedral angle of at most `angle` (stage 1's angle:
+    faces that close are one surface to stage 1) become one freeform
+    region. The unions are appended to the record (kind ``"freeform"``,
+    ratio NaN), so that ``record.labels_at()`` gives the new labels.
+
+    Returns
+    -------
+    labels : (m,) int64
+    record : SurfaceMerges
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    if labels.size == 0:
+        return labels, record
+    k = int(labels.max()) + 1
+    loose = np.array([not explained for _, _, explained in region_surfaces(mesh, labels, k)], dtype=bool)
+    pairs = np.asarray(face_pairs, dtype=np.int64).reshape(-1, 2)
+    a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
+    cross = a != b
+    if not cross.any() or not loose.any():
+        return labels, record
+    na, nb = mesh.normals[pairs[cross, 0]], mesh.normals[pairs[cross, 1]]
+    cos = np.clip(np.einsum("ij,ij->i", na, nb), -1.0, 1.0)
+    dihedral = np.degrees(np.arccos(cos))
+    dihedral[mesh.degenerate[pairs[cross, 0]] | mesh.degenerate[pairs[cross, 1]]] = 180.0
+    lo, hi = np.minimum(a, b)[cross], np.maximum(a, b)[cross]
+    key, inv = np.unique(lo * k + hi, return_inverse=True)
+    worst = np.zeros(key.shape[0])
+    np.maximum.at(worst, inv.ravel(), dihedral)
+    pa, pb = key // k, key % k
+    join = loose[pa] & loose[pb] & (worst <= angle)
+    if not join.any():
+        return labels, record
+    parent = np.arange(k)
+
+    def root(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for x, y in zip(pa[join].tolist(), pb[join].tolist()):
+        rx, ry = root(x), root(y)
+        if rx != ry:
+            parent[max(rx, ry)] = min(rx, ry)
+    groups = {}
+    for r in range(k):
+        groups.setdefault(root(r), []).append(r)
+    # the record's id of each current region, then its unions in order
+    live = record.live_ids()[record.start_labels]
+    current = np.empty(k, dtype=np.int64)
+    current[labels] = live
+    k0 = int(record.start_labels.max()) + 1
+    merges, kinds, ratios = [record.merges], [record.kinds], [record.ratios]
+    next_id = k0 + record.n_merges
+    added = []
+    for members in sorted(g for g in groups.values() if len(g) > 1):
+        cur = int(current[members[0]])
+        for r in members[1:]:
+            added.append((cur, int(current[r])))
+            cur = next_id
+            next_id += 1
+    if added:
+        merges.append(np.array(added, dtype=np.int64))
+        kinds.append(np.full(len(added), "freeform", dtype="<U8"))
+        ratios.append(np.full(len(added), np.nan))
+    record = SurfaceMerges(record.start_labels, np.concatenate(merges).reshape(-1, 2), np.concatenate(kinds),
+                           np.concatenate(ratios), record.noise, record.moves)
+    return record.labels_at(), record
+
+
+def reassign_faces(mesh, labels, record, face_pairs):
+    """Move the faces of unexplained regions to the explained surfaces beside them (S17).
+
+    A candidate is a face f of an unexplained region next (across an edge)
+    to a face of an explained region R: R's surface extended over f, R's
+    measure sums plus f's (S12), scored by the fit ratio. The best
+    candidate within tolerance (ratio <= 1; ties: the smaller face, then
+    region) moves first; R's sums grow by f's, the candidates into R are
+    scored again when they come up, and f's other neighbours in
+    unexplained regions become candidates. A region whose faces all move
+    away is gone. The moves are appended to the record.
+
+    Returns
+    -------
+    labels : (m,) int64
+    record : SurfaceMerges
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    if labels.size == 0:
+        return labels, record
+    k = int(labels.max()) + 1
+    surfaces = region_surfaces(mesh, labels, k)
+    explained = np.array([e for _, _, e in surfaces], dtype=bool)
+    if explained.all() or not explained.any():
+        return labels, record
+    faces = mesh.faces
+    lists = region_face_lists(labels, k)
+    pairs = np.asarray(face_pairs, dtype=np.int64).reshape(-1, 2)
+    nbrs = [[] for _ in range(labels.shape[0])]
+    for a, b in pairs.tolist():
+        nbrs[a].append(b)
+        nbrs[b].append(a)
+    region = labels.copy()
+    state = {}  # explained region -> [sums, sorted vertex ids, shape numerator, shape denominator]
+
+    def face_shape(f):
+        if not mesh.fw[f] > 0:
+            return 0.0, 0.0
+        return float(mesh.fw[f] * 0.75 * mesh.edge_sq[f] / (mesh.areas[f] * mesh.areas[f])), float(mesh.fw[f])
+
+    def face_sums(kind, par, f):
+        vid = np.unique(faces[f])
+        tri = np.searchsorted(vid, faces[f])[None, :]
+        w = np.full(vid.shape[0], 0.0)
+        np.add.at(w, tri[0], mesh.areas[f] / 3.0)
+        if not w.any():
+            w[:] = 1.0
+        nrm = np.repeat(mesh.normals[f][None, :], vid.shape[0], axis=0)
+        fidx = np.array([f], dtype=np.int64)
+        return sm.sums(kind, par, mesh.vertices, vid, w, nrm, tri, fidx, mesh.normals, mesh.areas, mesh.degenerate)
+
+    def region_state(r):
+        if r not in state:
+            kind, par, _ = surfaces[r]
+            fidx, vid, w, nrm, tri = (lists[r], *mesh.gather(lists[r]))
+            sums = sm.sums(kind, par, mesh.vertices, vid, w, nrm, tri, fidx, mesh.normals, mesh.areas,
+                           mesh.degenerate)
+            num = den = 0.0
+            for f in fidx.tolist():
+                a, b = face_shape(f)
+                num, den = num + a, den + b
+            state[r] = [sums, vid, num, den]
+        return state[r]
+
+    def score(f, r):
+        kind, par, _ = surfaces[r]
+        sums, vid, num, den = region_state(r)
+        add = face_sums(kind, par, f)
+        a, b = face_shape(f)
+        new = np.setdiff1d(faces[f], vid, assume_unique=False).shape[0]
+        shape = math.sqrt((num + a) / (den + b)) if den + b > 0 else 0.0
+        tot = sm.combine(sums, add)
+        return mesh.ratio(vid.shape[0] + new, shape, *sm.finish(tot)), tot, a, b
+
+    heap = []
+    version = {}  # explained region -> times it grew (a candidate scored before is scored again)
+
+    def push(f):
+        for g in nbrs[f]:
+            r = int(region[g])
+            if explained[r] and not explained[region[f]]:
+                q = score(f, r)[0]
+                if q <= 1.0:
+                    heapq.heappush(heap, (q, f, r, version.get(r, 0)))
+
+    for f in np.flatnonzero(~explained[labels]).tolist():
+        push(f)
+    live = record.live_ids()[record.start_labels]
+    ids = np.empty(k, dtype=np.int64)
+    ids[labels] = live
+    moves = []
+    while heap:
+        q, f, r, ver = heapq.heappop(heap)
+        if explained[region[f]]:
+            continue  # moved already
+        if ver != version.get(r, 0):  # r grew since: score again
+            q = score(f, r)[0]
+            if q <= 1.0:
+                heapq.heappush(heap, (q, f, r, version.get(r, 0)))
+            continue
+        _, tot, a, b = score(f, r)
+        st = state[r]
+        st[0] = tot
+        st[1] = np.union1d(st[1], faces[f])
+        st[2] += a
+        st[3] += b
+        version[r] = version.get(r, 0) + 1
+        region[f] = r
+        moves.append((f, int(ids[r])))
+        for g in nbrs[f]:
+            if not explained[region[g]]:
+                push(g)
+    if not moves:
+        return labels, record
+    old = record.moves if record.moves is not None else np.zeros((0, 2), dtype=np.int64)
+    record = SurfaceMerges(record.start_labels, record.merges, record.kinds, record.ratios, record.noise,
+                           np.concatenate([old, np.array(moves, dtype=np.int64)]))
+    return record.labels_at(), record
