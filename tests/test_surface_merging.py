@@ -165,7 +165,8 @@ def test_unexplained_pieces_of_a_freeform_patch_are_united_and_recorded():
     measure_noise(mesh, stage1.labels)
     pairs = stage1.topology.face_pairs
     mosaic, record = surface_merging(mesh, stage1.labels, pairs)
-    out, rec = unite_unexplained(mesh, mosaic, record, pairs, 10.0)
+    out, rec, surfaces = unite_unexplained(mesh, mosaic, record, pairs, 10.0)
+    assert len(surfaces) == out.max() + 1
     assert np.array_equal(rec.labels_at(), out)
     assert np.array_equal(rec.labels_at(record.n_merges), mosaic)
     added = rec.n_merges - record.n_merges

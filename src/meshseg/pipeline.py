@@ -462,8 +462,8 @@ def _merge_surfaces(ctx, labels, tri_angle):
         key = np.where(inside, k + roots, out)
         start = relabel_first_appearance(key)
         out, record = surface_merging(mesh, start, pairs)
-    out, record = unite_unexplained(mesh, out, record, pairs, tri_angle)
-    out, record = reassign_faces(mesh, out, record, pairs)
+    out, record, surfaces = unite_unexplained(mesh, out, record, pairs, tri_angle)
+    out, record = reassign_faces(mesh, out, record, pairs, surfaces)
     if ctx.exponent:  # the noise in the input's units
         record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))
     return out, record

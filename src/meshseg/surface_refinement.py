@@ -50,7 +50,7 @@ def region_surfaces(mesh, labels, k):
     return out
 
 
-def unite_unexplained(mesh, labels, record, face_pairs, angle):
+def unite_unexplained(mesh, labels, record, face_pairs, angle, surfaces=None):
     """Unite adjacent regions that no surface explains, where they meet smoothly.
 
     After merging (docs/ALGORITHM.md, S16), a region *explains* its faces
@@ -64,22 +64,27 @@ def unite_unexplained(mesh, labels, record, face_pairs, angle):
     faces that close are one surface to stage 1) become one freeform
     region. The unions are appended to the record (kind ``"freeform"``,
     ratio NaN), so that ``record.labels_at()`` gives the new labels.
+    `surfaces`: `region_surfaces` of `labels`, when made already.
 
     Returns
     -------
     labels : (m,) int64
     record : SurfaceMerges
+    surfaces : list
+        `region_surfaces` of the new labels (a united region is freeform).
     """
     labels = np.asarray(labels, dtype=np.int64)
     if labels.size == 0:
-        return labels, record
+        return labels, record, []
     k = int(labels.max()) + 1
-    loose = np.array([not explained for _, _, explained in region_surfaces(mesh, labels, k)], dtype=bool)
+    if surfaces is None:
+        surfaces = region_surfaces(mesh, labels, k)
+    loose = np.array([not explained for _, _, explained in surfaces], dtype=bool)
     pairs = np.asarray(face_pairs, dtype=np.int64).reshape(-1, 2)
     a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
     cross = a != b
     if not cross.any() or not loose.any():
-        return labels, record
+        return labels, record, surfaces
     na, nb = mesh.normals[pairs[cross, 0]], mesh.normals[pairs[cross, 1]]
     cos = np.clip(np.einsum("ij,ij->i", na, nb), -1.0, 1.0)
     dihedral = np.degrees(np.arccos(cos))
@@ -91,7 +96,7 @@ def unite_unexplained(mesh, labels, record, face_pairs, angle):
     pa, pb = key // k, key % k
     join = loose[pa] & loose[pb] & (worst <= angle)
     if not join.any():
-        return labels, record
+        return labels, record, surfaces
     parent = np.arange(k)
 
     def root(x):
@@ -127,10 +132,18 @@ def unite_unexplained(mesh, labels, record, face_pairs, angle):
         ratios.append(np.full(len(added), np.nan))
     record = SurfaceMerges(record.start_labels, np.concatenate(merges).reshape(-1, 2), np.concatenate(kinds),
                            np.concatenate(ratios), record.noise, record.moves)
-    return record.labels_at(), record
+    out = record.labels_at()
+    # the surfaces of the new regions: a united one is freeform
+    first = np.full(k, -1, dtype=np.int64)
+    first[labels[::-1]] = np.arange(labels.shape[0])[::-1]
+    new = [None] * (int(out.max()) + 1)
+    for members in groups.values():
+        r = int(out[first[members[0]]])
+        new[r] = surfaces[members[0]] if len(members) == 1 else ("freeform", {}, False)
+    return out, record, new
 
 
-def reassign_faces(mesh, labels, record, face_pairs):
+def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
     """Move the faces of unexplained regions to the explained surfaces beside them (S17).
 
     A candidate is a face f of an unexplained region next (across an edge)
@@ -140,7 +153,8 @@ def reassign_faces(mesh, labels, record, face_pairs):
     region) moves first; R's sums grow by f's, the candidates into R are
     scored again when they come up, and f's other neighbours in
     unexplained regions become candidates. A region whose faces all move
-    away is gone. The moves are appended to the record.
+    away is gone. The moves are appended to the record. `surfaces`:
+    `region_surfaces` of `labels`, when made already.
 
     Returns
     -------
@@ -151,7 +165,8 @@ def reassign_faces(mesh, labels, record, face_pairs):
     if labels.size == 0:
         return labels, record
     k = int(labels.max()) + 1
-    surfaces = region_surfaces(mesh, labels, k)
+    if surfaces is None:
+        surfaces = region_surfaces(mesh, labels, k)
     explained = np.array([e for _, _, e in surfaces], dtype=bool)
     if explained.all() or not explained.any():
         return labels, record
