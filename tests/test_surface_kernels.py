@@ -122,6 +122,22 @@ def test_gather_many_matches_gather(seed, n_vertices, n_faces):
 
 
 @SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 15), n_faces=st.integers(0, 14))
+def test_face_setup_matches_numpy(seed, n_vertices, n_faces):
+    from meshseg.surface_batch import face_setup
+
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n_vertices, 3)) * 10.0 ** rng.uniform(-3, 3)
+    faces = rng.integers(0, n_vertices, size=(n_faces, 3))  # repeated corners too
+    cen, esq, emax = face_setup(v, faces)
+    c0, c1, c2 = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
+    e2 = np.stack([((b - a) ** 2).sum(axis=1) for a, b in ((c0, c1), (c1, c2), (c2, c0))], axis=1)
+    np.testing.assert_allclose(cen, (c0 + c1 + c2) / 3.0, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(esq, e2.mean(axis=1), rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(emax, np.sqrt(e2.max(axis=1)) if n_faces else np.zeros(0), rtol=1e-12, atol=1e-300)
+
+
+@SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 15), n_faces=st.integers(1, 14),
        floor=st.sampled_from([0.0, 1e-3, 0.1]), flat=st.booleans())
 def test_fit_planes_many_matches_fit(seed, n_vertices, n_faces, floor, flat):

@@ -8,7 +8,11 @@ here the same arithmetic runs over all of them in a few array passes:
 * `gather_many`: every region's vertices (ascending ids), their weights (a
   third of the area of the region's faces at them) and area-weighted mean
   normals, and the faces in local numbering: `SurfaceMesh.gather` for all
-  regions, by one sort of (region, vertex) keys;
+  regions, in one compiled pass (`_gather_kernel`: a scratch slot per mesh
+  vertex marks the region's vertices, each region's few are sorted; the
+  sums run in the order numpy's ``bincount`` would, face by face);
+* `face_setup`: the centroids, mean squared edge lengths and longest edges
+  of all faces, one compiled pass;
 * `fit_planes_many`: `surface_fitting.fit("plane", ...)` for all regions:
   the unit frame, weighted PCA (stacked 3x3 ``eigh``) and the three
   Huber-reweighted passes with per-region medians;
@@ -20,11 +24,14 @@ with offsets ``foff`` (region r has ``fidx[foff[r]:foff[r+1]]``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ._jit import njit
 from .surface_fitting import HUBER_K
 
-__all__ = ["Gathered", "gather_many", "fit_planes_many", "shapes_many", "segment_medians"]
+__all__ = ["Gathered", "gather_many", "face_setup", "fit_planes_many", "shapes_many", "segment_medians"]
 
 
 class Gathered:
@@ -48,36 +55,96 @@ class Gathered:
 
 def gather_many(mesh, fidx, foff):
     """`SurfaceMesh.gather` of every region of (fidx, foff) at once."""
-    fidx = np.asarray(fidx, dtype=np.int64)
-    foff = np.asarray(foff, dtype=np.int64)
-    k = foff.shape[0] - 1
-    nv = np.int64(mesh.vertices.shape[0])
-    face_region = np.repeat(np.arange(k, dtype=np.int64), np.diff(foff))
-    corners = mesh.faces[fidx].ravel().astype(np.int64)
-    key = np.repeat(face_region, 3) * nv + corners
-    ukey, inv = np.unique(key, return_inverse=True)
-    inv = inv.ravel()
-    rec_region = ukey // nv
-    vid = ukey - rec_region * nv
-    voff = np.searchsorted(rec_region, np.arange(k + 1))
-    n = ukey.shape[0]
-    a3 = np.repeat(mesh.areas[fidx] / 3.0, 3)
-    w = np.bincount(inv, weights=a3, minlength=n)
-    fn = np.repeat(mesh.normals[fidx] * mesh.fw[fidx, None], 3, axis=0)
-    nrm = np.stack([np.bincount(inv, weights=fn[:, j], minlength=n) for j in range(3)], axis=1)
-    length = np.sqrt(np.einsum("ij,ij->i", nrm, nrm))
-    nrm = nrm / np.where(length > 0, length, 1.0)[:, None]
-    # a region whose faces all lack area counts its vertices alike
-    full = np.flatnonzero(np.diff(voff) > 0)
-    if full.size:
-        wmax = np.maximum.reduceat(w, voff[full])
-        flat = ~(wmax > 0)
-        if flat.any():
-            rec_flat = np.zeros(k, dtype=bool)
-            rec_flat[full[flat]] = True
-            w = np.where(rec_flat[rec_region], 1.0, w)
-    tri = (inv - voff[face_region].repeat(3)).reshape(-1, 3)
+    fidx = np.ascontiguousarray(fidx, dtype=np.int64)
+    foff = np.ascontiguousarray(foff, dtype=np.int64)
+    vid, w, nrm, tri, voff = _gather_kernel(
+        np.ascontiguousarray(mesh.faces, dtype=np.int64), fidx, foff, np.ascontiguousarray(mesh.areas, dtype=np.float64),
+        np.ascontiguousarray(mesh.fw, dtype=np.float64), np.ascontiguousarray(mesh.normals, dtype=np.float64),
+        np.int64(mesh.vertices.shape[0]))
     return Gathered(vid, w, nrm, tri, voff, fidx, foff)
+
+
+@njit(cache=True, nogil=True)
+def _gather_kernel(faces, fidx, foff, areas, fw, normals, n_vertices):  # pragma: no cover - compiled
+    k = foff.shape[0] - 1
+    t = fidx.shape[0]
+    slot = np.full(n_vertices, -1, dtype=np.int64)
+    vid = np.empty(3 * t, dtype=np.int64)
+    tri = np.empty((t, 3), dtype=np.int64)
+    voff = np.zeros(k + 1, dtype=np.int64)
+    n = 0
+    for r in range(k):
+        start = n
+        for j in range(foff[r], foff[r + 1]):
+            for c in range(3):
+                v = faces[fidx[j], c]
+                if slot[v] < 0:
+                    slot[v] = 0
+                    vid[n] = v
+                    n += 1
+        vid[start:n] = np.sort(vid[start:n])
+        for i in range(start, n):
+            slot[vid[i]] = i - start
+        for j in range(foff[r], foff[r + 1]):
+            for c in range(3):
+                tri[j, c] = slot[faces[fidx[j], c]]
+        for i in range(start, n):
+            slot[vid[i]] = -1
+        voff[r + 1] = n
+    vid = vid[:n].copy()
+    w = np.zeros(n)
+    nrm = np.zeros((n, 3))
+    for r in range(k):
+        base = voff[r]
+        for j in range(foff[r], foff[r + 1]):
+            f = fidx[j]
+            a3 = areas[f] / 3.0
+            for c in range(3):
+                i = base + tri[j, c]
+                w[i] += a3
+                for d in range(3):
+                    nrm[i, d] += normals[f, d] * fw[f]
+        # a region whose faces all lack area counts its vertices alike
+        if voff[r + 1] > base:
+            wmax = w[base]
+            for i in range(base, voff[r + 1]):
+                wmax = max(wmax, w[i])
+            if not wmax > 0:
+                for i in range(base, voff[r + 1]):
+                    w[i] = 1.0
+    for i in range(n):
+        ln = math.sqrt(nrm[i, 0] * nrm[i, 0] + nrm[i, 1] * nrm[i, 1] + nrm[i, 2] * nrm[i, 2])
+        if ln > 0:
+            for d in range(3):
+                nrm[i, d] /= ln
+    return vid, w, nrm, tri, voff
+
+
+def face_setup(vertices, faces):
+    """(centroids (m, 3), mean squared edge length (m,), longest edge (m,)) of every face."""
+    return _face_setup(np.ascontiguousarray(vertices, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64))
+
+
+@njit(cache=True, nogil=True)
+def _face_setup(vertices, faces):  # pragma: no cover - compiled
+    m = faces.shape[0]
+    cen = np.empty((m, 3))
+    esq = np.empty(m)
+    emax = np.empty(m)
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e0 = e1 = e2 = 0.0
+        for d in range(3):
+            cen[f, d] = (vertices[a, d] + vertices[b, d] + vertices[c, d]) / 3.0
+            d0 = vertices[b, d] - vertices[a, d]
+            d1 = vertices[c, d] - vertices[b, d]
+            d2 = vertices[a, d] - vertices[c, d]
+            e0 += d0 * d0
+            e1 += d1 * d1
+            e2 += d2 * d2
+        esq[f] = (e0 + e1 + e2) / 3.0
+        emax[f] = math.sqrt(max(max(e0, e1), e2))
+    return cen, esq, emax
 
 
 def segment_medians(values, seg, k):

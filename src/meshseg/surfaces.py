@@ -46,7 +46,7 @@ import numpy as np
 
 from ._validate import check_labels, check_mesh
 from .geometry import face_geometry
-from .surface_batch import Gathered, fit_planes_many, gather_many, shapes_many
+from .surface_batch import Gathered, face_setup, fit_planes_many, gather_many, shapes_many
 from .surface_measures import finish_many
 from .surface_measures import many as measure_many
 from .surface_measures import measure as measure_surface
@@ -175,11 +175,7 @@ class SurfaceMesh:
         self.areas = areas
         self.degenerate = degenerate
         self.fw = np.where(degenerate, 0.0, areas)  # weight of a face's normal
-        c0, c1, c2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-        self.centroids = (c0 + c1 + c2) / 3.0
-        e2 = [np.einsum("ij,ij->i", d, d) for d in (c1 - c0, c2 - c1, c0 - c2)]
-        self.edge_sq = (e2[0] + e2[1] + e2[2]) / 3.0
-        self.edge_max = np.sqrt(np.maximum(np.maximum(e2[0], e2[1]), e2[2]))
+        self.centroids, self.edge_sq, self.edge_max = face_setup(vertices, faces)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         self.diagonal = float(np.linalg.norm(hi - lo))
         self.floor = FLOOR_REL * self.diagonal
