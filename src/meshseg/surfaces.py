@@ -278,9 +278,12 @@ class SurfaceMesh:
         order = np.argsort(chunk, kind="stable")
         bounds = np.searchsorted(chunk[order], np.arange(n_chunks + 1))
         res_d, res_n, wts = [], [], []
-        for c in big:
-            fidx = order[bounds[c]:bounds[c + 1]]
-            vid, w, nrm, tri = self.gather(fidx)
+        sizes_big = bounds[big + 1] - bounds[big]
+        poff = np.concatenate([[0], np.cumsum(sizes_big)])
+        pfaces = order[np.repeat(bounds[big] - poff[:-1], sizes_big) + np.arange(poff[-1])]
+        g = gather_many(self, pfaces, poff)
+        for i in range(big.shape[0]):
+            fidx, vid, w, nrm, tri = g.region(i)
             if vid.shape[0] < NOISE_MIN_VERTICES:
                 continue
             out = _paraboloid_residuals(self.vertices[vid], w, tri, self.normals[fidx], self.fw[fidx])
