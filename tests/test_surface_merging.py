@@ -222,3 +222,16 @@ def test_faces_of_an_unexplained_region_move_to_the_surface_beside_them():
                                                                  mesh.noise), pairs)
     assert _same_partition(out2, np.where(labels == 3, 2, np.where(labels == 4, 0, labels)))
     assert np.array_equal(rec2.labels_at(), out2)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1000.0, 1e-3])
+def test_the_recorded_noise_is_in_the_input_units(scale):
+    from meshseg.surfaces import SurfaceMesh, measure_noise
+
+    v0, f0 = cylinder(radius=2.0, height=4.0, sections=24, rows=4)
+    v = noisy(place(v0, 3)[0], f0, 2.0, 3) * scale
+    seg = meshseg.segment(v, f0, **meshseg.PRESETS["cad"])
+    mesh = SurfaceMesh(np.asarray(v, float), np.asarray(f0, np.int64))
+    measure_noise(mesh, seg.stage_labels["triangle_merging"])
+    assert mesh.noise > 0
+    assert seg.surface_merges.noise == pytest.approx(mesh.noise, rel=1e-9)

@@ -11,7 +11,6 @@ edge-connected.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -464,9 +463,7 @@ def _merge_surfaces(ctx, labels, tri_angle):
         out, record = surface_merging(mesh, start, pairs)
     out, record, surfaces = unite_unexplained(mesh, out, record, pairs, tri_angle)
     out, record = reassign_faces(mesh, out, record, pairs, surfaces)
-    if ctx.exponent:  # the noise in the input's units
-        record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))
-    return out, record
+    return out, record  # the mesh is in the input's units, and so is the noise
 
 
 def _silent(stage, seconds):
