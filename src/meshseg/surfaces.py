@@ -50,7 +50,7 @@ from .surface_batch import Gathered, face_setup, fit_planes_many, gather_many, s
 from .surface_measures import finish_many
 from .surface_measures import many as measure_many
 from .surface_measures import measure as measure_surface
-from .surface_fitting import KINDS, N_PARAMETERS, distances, fit, principal_curvature, surface_normals
+from .surface_fitting import KINDS, N_PARAMETERS, distances, fit, surface_normals
 
 __all__ = ["Surfaces", "fit_surfaces", "KINDS", "SurfaceMesh"]
 
@@ -193,7 +193,6 @@ class SurfaceMesh:
         fn = np.repeat(self.normals[fidx] * self.fw[fidx, None], 3, axis=0)
         nrm = np.stack([np.bincount(inv, weights=fn[:, j], minlength=vid.shape[0]) for j in range(3)], axis=1)
         length = np.linalg.norm(nrm, axis=1)
-        nw = w * (length > 0)
         nrm = nrm / np.where(length > 0, length, 1.0)[:, None]
         if not (w > 0).any():  # all faces without area: count the vertices alike
             w = np.ones_like(w)
