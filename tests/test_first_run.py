@@ -35,9 +35,11 @@ def _run_everything_the_demo_runs(tmp_path):
     v, f = _noisy_sphere()
     seg = meshseg.segment(v, f)
     mesh_statistics(v, f)
-    meshseg.read_mesh(DATA / "featuretype.STL")
+    part = meshseg.read_mesh(DATA / "featuretype.STL")
     for name in ("s.html", "s.png"):
         write_segmentation(tmp_path / name, v, f, seg, png_size=(64, 48))
+    # what a run with surfaces adds (not in the demo)
+    meshseg.segment(part.vertices, part.faces, **meshseg.PRESETS["cad"]).surfaces
 
 
 def _meshseg_dispatchers():
@@ -58,8 +60,8 @@ def test_the_helper_list_holds_the_signatures_a_run_compiles(tmp_path):
         args = _warmup.argument_types(signature)
         assert args in [tuple(s) for s in dispatcher.signatures], (module, name, dispatcher.signatures)
     assert {k[0] for k in _warmup.KERNELS} == {
-        "reading", "common", "triangle_merging", "region_merging", "boundary_trimming", "statistics",
-        "pictures",
+        "reading", "common", "triangle_merging", "region_merging", "boundary_trimming", "surfaces",
+        "statistics", "pictures",
     }
 
 

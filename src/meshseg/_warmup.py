@@ -34,10 +34,12 @@ import threading
 __all__ = ["KERNELS", "start", "compile_backwards"]
 
 # (group, module, kernel, argument types) of every kernel a run calls from
-# Python, in the order ``meshseg demo`` calls them. Groups: "reading"
+# Python, in the order a run calls them (``meshseg demo``: all but
+# "surfaces"). Groups: "reading"
 # (`meshseg.read_mesh`), "common" (every `segment`), the three stages,
-# "statistics" (`meshseg.stats.mesh_statistics`, the command line's
-# report), "pictures" (``.html`` and ``.png`` outputs).
+# "surfaces" (surface merging, `segment(surfaces=True)`, and
+# `fit_surfaces`), "statistics" (`meshseg.stats.mesh_statistics`, the
+# command line's report), "pictures" (``.html`` and ``.png`` outputs).
 KERNELS = (
     ("reading", "geometry", "bounding_box", "float64[:, ::1]"),
     ("reading", "io", "_union_cells", "float64[:, ::1]"),
@@ -49,6 +51,15 @@ KERNELS = (
     ("triangle_merging", "shape_constraint", "_init_records", "float64[:, ::1], int32[::1], int32[::1], float64[:, :], int32[:, :]"),
     ("triangle_merging", "shape_constraint", "_lsc_kernel", "float64[:, ::1], int32[:, ::1], float64, float64, boolean, boolean, int64, int64, boolean, int32[::1], int32[::1], float64[:, :], int32[:, :], float64[:, ::1], int64"),
     ("common", "labels", "_relabel_dense", "int64[::1], int64"),
+    ("surfaces", "surface_batch", "_face_setup", "float64[:, ::1], int64[:, ::1]"),
+    ("surfaces", "surface_batch", "_gather_kernel", "int64[:, ::1], int64[::1], int64[::1], float64[::1], float64[::1], float64[:, ::1], int64"),
+    ("surfaces", "surface_measures", "_sums_many", "int64[::1], float64[:, ::1], float64[:, ::1], int64[::1], float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], bool[::1]"),
+    ("surfaces", "surface_fit_kernels", "_frame", "float64[:, ::1], float64[::1]"),
+    ("surfaces", "surface_fit_kernels", "_plane", "float64[:, ::1], float64[::1], float64[:, ::1], float64"),
+    ("surfaces", "surface_fit_kernels", "_cylinder", "float64[:, ::1], float64[::1], float64[:, ::1], float64, float64"),
+    ("surfaces", "surface_fit_kernels", "_cone", "float64[:, ::1], float64[::1], float64[:, ::1], float64, float64"),
+    ("surfaces", "surface_fit_kernels", "_sphere", "float64[:, ::1], float64[::1], float64[:, ::1], float64, float64"),
+    ("surfaces", "surface_fit_kernels", "_torus", "float64[:, ::1], float64[::1], float64[:, ::1], float64, float64"),
     ("region_merging", "region_merging", "_region_pairs", "int64, int64[::1], int32[:, ::1]"),
     ("region_merging", "region_merging", "_greedy", "int64, int64[::1], float64[:, ::1], float64[::1], float64[::1], int64[:, ::1], boolean, float64, float64, boolean"),
     ("region_merging", "region_merging", "_replay_labels", "int64, int64[:, ::1], int64[::1]"),

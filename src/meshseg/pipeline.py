@@ -369,7 +369,7 @@ def segment(
     }
     progress = check_progress(progress)
     report = progress if progress is not None else _silent
-    _start_compile_helper(region_angle, trim_angle)
+    _start_compile_helper(region_angle, trim_angle, ("surfaces",) if surfaces else ())
     stage_labels = {}
     seconds = {}
 
