@@ -6,6 +6,8 @@ import pathlib
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import meshseg
 from meshseg.cli import main
@@ -235,3 +237,32 @@ def test_the_recorded_noise_is_in_the_input_units(scale):
     measure_noise(mesh, seg.stage_labels["triangle_merging"])
     assert mesh.noise > 0
     assert seg.surface_merges.noise == pytest.approx(mesh.noise, rel=1e-9)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(3, 7), k=st.integers(1, 12))
+def test_tidying_keeps_the_record_and_never_adds_regions(seed, n, k):
+    from meshseg.surface_merging import SurfaceMerges
+    from meshseg.surface_refinement import reassign_faces, unite_unexplained
+    from meshseg.surfaces import SurfaceMesh, measure_noise
+
+    rng = np.random.default_rng(seed)
+    v, f = _sheet(n, float(rng.uniform(0.0, 0.8)))
+    v = v + rng.normal(scale=float(rng.choice([0.0, 1e-3])), size=v.shape)
+    labels = meshseg.labels.relabel_first_appearance(rng.integers(0, k, f.shape[0]))
+    mesh = SurfaceMesh(np.asarray(v, float), np.asarray(f, np.int64))
+    measure_noise(mesh, labels)
+    pairs = meshseg.segment(v, f, region_angle=None, trim_angle=None).topology.face_pairs
+    record = SurfaceMerges(labels, np.zeros((0, 2), np.int64), np.zeros(0, "<U8"), np.zeros(0), mesh.noise)
+    united, rec, surfaces = unite_unexplained(mesh, labels, record, pairs, float(rng.uniform(5, 30)))
+    out, rec = reassign_faces(mesh, united, rec, pairs, surfaces)
+    assert np.array_equal(rec.labels_at(), out)
+    assert out.max() <= united.max() <= labels.max()
+    # uniting only joins whole regions; moving only hands single faces to a region beside them
+    assert len(set(zip(labels.tolist(), united.tolist()))) == labels.max() + 1
+    if rec.moves is not None:
+        moved = rec.moves[:, 0]
+        assert np.unique(moved).shape[0] == moved.shape[0]
+        stay = np.ones(f.shape[0], dtype=bool)
+        stay[moved] = False
+        assert _same_partition(out[stay], united[stay])
