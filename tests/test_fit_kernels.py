@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from meshseg import surface_fit_kernels as fk
+from meshseg import small_linalg as fk
 from meshseg.surface_fitting import KINDS, distances, fit
 
 from naive_fits import fit_reference
