@@ -28,6 +28,29 @@ _EPS = 2.220446049250313e-16
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _rotation(theta):  # pragma: no cover - compiled
+    """(cos, sin) of the Jacobi rotation with cot(2 phi) = `theta`: the
+    smaller root t of t^2 + 2 theta t - 1 = 0 (|phi| <= 45 degrees)."""
+    if abs(theta) > 1e150:
+        t = 0.5 / theta
+    else:
+        t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+        if theta < 0.0:
+            t = -t
+    c = 1.0 / math.sqrt(t * t + 1.0)
+    return c, t * c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rotate_columns(a, p, q, c, s):  # pragma: no cover - compiled
+    """Columns p and q of `a` turned by the rotation (c, s), in place."""
+    for k in range(a.shape[0]):
+        akp, akq = a[k, p], a[k, q]
+        a[k, p] = c * akp - s * akq
+        a[k, q] = s * akp + c * akq
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _eigh(a):  # pragma: no cover - compiled
     """(eigenvalues ascending, eigenvectors as columns) of the symmetric `a`."""
     n = a.shape[0]
@@ -51,27 +74,13 @@ def _eigh(a):  # pragma: no cover - compiled
                 apq = m[p, q]
                 if apq == 0.0:
                     continue
-                theta = (m[q, q] - m[p, p]) / (2.0 * apq)
-                if abs(theta) > 1e150:
-                    t = 0.5 / theta
-                else:
-                    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                    if theta < 0.0:
-                        t = -t
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(n):
-                    mkp, mkq = m[k, p], m[k, q]
-                    m[k, p] = c * mkp - s * mkq
-                    m[k, q] = s * mkp + c * mkq
+                c, s = _rotation((m[q, q] - m[p, p]) / (2.0 * apq))
+                _rotate_columns(m, p, q, c, s)
                 for k in range(n):
                     mpk, mqk = m[p, k], m[q, k]
                     m[p, k] = c * mpk - s * mqk
                     m[q, k] = s * mpk + c * mqk
-                for k in range(n):
-                    vkp, vkq = v[k, p], v[k, q]
-                    v[k, p] = c * vkp - s * vkq
-                    v[k, q] = s * vkp + c * vkq
+                _rotate_columns(v, p, q, c, s)
     # ascending, ties in index order (a selection: n is at most 7)
     taken = np.zeros(n, dtype=np.bool_)
     out_vals = np.empty(n)
@@ -148,23 +157,9 @@ def _lstsq(a, b):  # pragma: no cover - compiled
                 if gamma == 0.0 or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
                     continue
                 rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                    if zeta < 0.0:
-                        t = -t
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for i in range(rows):
-                    up, uq = u[i, p], u[i, q]
-                    u[i, p] = c * up - s * uq
-                    u[i, q] = s * up + c * uq
-                for i in range(n):
-                    vp, vq = v[i, p], v[i, q]
-                    v[i, p] = c * vp - s * vq
-                    v[i, q] = s * vp + c * vq
+                c, s = _rotation((beta - alpha) / (2.0 * gamma))
+                _rotate_columns(u, p, q, c, s)
+                _rotate_columns(v, p, q, c, s)
         if not rotated:
             break
     sig = np.empty(n)

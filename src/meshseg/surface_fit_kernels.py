@@ -246,6 +246,18 @@ def _wrms(r, w):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _weighted_centroid(p, w):  # pragma: no cover - compiled
+    s = w.sum()
+    c = np.zeros(3)
+    for i in range(p.shape[0]):
+        for j in range(3):
+            c[j] += w[i] * p[i, j]
+    for j in range(3):
+        c[j] /= s
+    return c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _plane(p, w, nrm, floor):  # pragma: no cover - compiled
     n_pts = p.shape[0]
     wn = np.zeros(3)
@@ -260,13 +272,7 @@ def _plane(p, w, nrm, floor):  # pragma: no cover - compiled
     q = np.empty((n_pts, 3))
     r = np.empty(n_pts)
     for _ in range(3):
-        s = rw.sum()
-        c = np.zeros(3)
-        for i in range(n_pts):
-            for j in range(3):
-                c[j] += rw[i] * p[i, j]
-        for j in range(3):
-            c[j] /= s
+        c = _weighted_centroid(p, rw)
         for i in range(n_pts):
             for j in range(3):
                 q[i, j] = p[i, j] - c[j]
@@ -703,12 +709,7 @@ def _frame(p, w):  # pragma: no cover - compiled
     is not positive)."""
     n_pts = p.shape[0]
     wsum = w.sum()
-    center = np.zeros(3)
-    for i in range(n_pts):
-        for j in range(3):
-            center[j] += w[i] * p[i, j]
-    for j in range(3):
-        center[j] /= wsum
+    center = _weighted_centroid(p, w)
     q = np.empty((n_pts, 3))
     acc = 0.0
     for i in range(n_pts):
