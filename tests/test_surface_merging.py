@@ -2,6 +2,7 @@
 
 import math
 import pathlib
+import warnings
 
 import numpy as np
 import pytest
@@ -266,3 +267,24 @@ def test_tidying_keeps_the_record_and_never_adds_regions(seed, n, k):
         stay = np.ones(f.shape[0], dtype=bool)
         stay[moved] = False
         assert _same_partition(out[stay], united[stay])
+
+
+@pytest.mark.parametrize("scale", [1e-300, 3.7, 1e300])
+def test_the_cad_preset_and_its_surfaces_are_scale_invariant(scale):
+    m = meshseg.read_mesh(DATA / "featuretype.STL")
+    v, f = np.asarray(m.vertices, float), m.faces
+    base = meshseg.segment(v, f, **meshseg.PRESETS["cad"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow, underflow or invalid value on the way
+        seg = meshseg.segment(v * scale, f, **meshseg.PRESETS["cad"])
+        got, want = seg.surfaces, base.surfaces
+        direct = meshseg.fit_surfaces(v * scale, f, base.labels)
+    assert np.array_equal(seg.labels, base.labels)
+    assert np.array_equal(got.kind, want.kind) and np.array_equal(direct.kind, want.kind)
+    for s in (got, direct):
+        np.testing.assert_allclose(s.rms_distance_rel, want.rms_distance_rel, rtol=1e-9, atol=1e-15)
+        assert s.diagonal == pytest.approx(want.diagonal * scale, rel=1e-12)
+        for r in np.flatnonzero(want.kind == "cylinder")[:5].tolist():
+            assert s.parameters(r)["radius"] == pytest.approx(want.parameters(r)["radius"] * scale, rel=1e-9)
+            np.testing.assert_allclose(s.parameters(r)["point"], want.parameters(r)["point"] * scale, rtol=1e-9,
+                                       atol=1e-9 * want.diagonal * scale)

@@ -11,6 +11,7 @@ edge-connected.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -163,8 +164,9 @@ class Segmentation:
         from .surfaces import SurfaceMesh, fit_surfaces
 
         ctx = self._context
-        mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
-        return fit_surfaces(ctx.user_vertices, ctx.faces, self.labels, _mesh=mesh)
+        # fitted on the normalised coordinates (scale invariant), given back in the input's units
+        mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
+        return fit_surfaces(ctx.vertices, ctx.faces, self.labels, _mesh=mesh, _exponent=ctx.exponent)
 
     def region_faces(self, region: int) -> np.ndarray:
         """Indices of the triangles of `region`, ascending."""
@@ -437,7 +439,8 @@ def _merge_surfaces(ctx, labels, tri_angle):
     from .surface_refinement import reassign_faces, unite_unexplained
     from .surfaces import SurfaceMesh, measure_noise
 
-    mesh = SurfaceMesh(ctx.user_vertices, ctx.faces, ctx.normals, ctx.user_areas, ctx.degenerate)
+    # on the normalised coordinates, as the stages: scale invariant, and no square overflows
+    mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
     labels = np.ascontiguousarray(labels, dtype=np.int64)
     measure_noise(mesh, labels)
     pairs = ctx.topology.face_pairs
@@ -463,7 +466,9 @@ def _merge_surfaces(ctx, labels, tri_angle):
         out, record = surface_merging(mesh, start, pairs)
     out, record, surfaces = unite_unexplained(mesh, out, record, pairs, tri_angle)
     out, record = reassign_faces(mesh, out, record, pairs, surfaces)
-    return out, record  # the mesh is in the input's units, and so is the noise
+    if ctx.exponent:  # the noise in the input's units
+        record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))
+    return out, record
 
 
 def _silent(stage, seconds):

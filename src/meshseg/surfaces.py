@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import check_labels, check_mesh
-from .geometry import face_geometry
+from .geometry import face_geometry, normalise_scale
 from .surface_batch import Gathered, face_setup, fit_planes_many, gather_many, shapes_many
 from .surface_measures import finish_many
 from .surface_measures import many as measure_many
@@ -587,7 +587,7 @@ def _subset(g, regions):
     return Gathered(g.vid[vsel], g.w[vsel], g.nrm[vsel], g.tri[fsel], voff, g.fidx[fsel], foff)
 
 
-def fit_surfaces(vertices, faces, labels, *, _mesh=None):
+def fit_surfaces(vertices, faces, labels, *, _mesh=None, _exponent=0):
     """Fit a primitive surface to every region of a labelled mesh.
 
     Parameters
@@ -615,6 +615,9 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
     if _mesh is None:
         vertices, faces = check_mesh(vertices, faces)
         labels = check_labels(labels, faces.shape[0])
+        # fitted at a scale where squares cannot overflow or underflow, and
+        # given back in the input's units (exact: a power of two)
+        vertices, _exponent = normalise_scale(vertices)
         mesh = SurfaceMesh(vertices, faces)
     else:
         mesh = _mesh
@@ -660,19 +663,31 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
         rms_d[r], max_d[r], rms_a[r], ratio[r] = d1, d2, math.degrees(a1), q
         params[r] = par
     diag = mesh.diagonal if mesh.diagonal > 0 else 1.0
+    e = int(_exponent)
     return Surfaces(
         kind=kind,
-        rms_distance=rms_d,
-        max_distance=max_d,
+        rms_distance=np.ldexp(rms_d, e),
+        max_distance=np.ldexp(max_d, e),
         rms_distance_rel=rms_d / diag,
         max_distance_rel=max_d / diag,
         rms_angle=rms_a,
         fit_ratio=ratio,
-        noise=float(mesh.noise),
+        noise=math.ldexp(float(mesh.noise), e),
         normal_noise=math.degrees(mesh.normal_noise),
-        diagonal=float(mesh.diagonal),
-        _parameters=tuple(params),
+        diagonal=math.ldexp(float(mesh.diagonal), e),
+        _parameters=tuple(_in_units(par, e) for par in params),
     )
+
+
+_LENGTHS = ("offset", "point", "center", "apex", "radius", "major_radius", "minor_radius")
+
+
+def _in_units(par, exponent):
+    """Surface parameters fitted on coordinates scaled by 2**-exponent, in the input's units."""
+    if not exponent:
+        return par
+    return {k: (np.ldexp(v, exponent) if isinstance(v, np.ndarray) else math.ldexp(v, exponent))
+            if k in _LENGTHS else v for k, v in par.items()}
 
 
 def _over(value, tolerance):
