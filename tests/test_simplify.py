@@ -564,3 +564,27 @@ def test_simplify_any_mesh_keeps_every_region_and_closedness(mesh, seed, tol):
         a = np.sort(np.sort(v[f[lab == r]], axis=1).reshape(-1, 9), axis=0)
         b = np.sort(np.sort(res.vertices[res.faces[res.labels == r]], axis=1).reshape(-1, 9), axis=0)
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("scale", [1e-300, 3.7, 1e300])
+@pytest.mark.parametrize("project", ["planes", "surfaces"])
+def test_simplify_is_scale_invariant(scale, project):
+    import warnings
+
+    import trimesh
+
+    box = trimesh.creation.box(extents=(2.0, 3.0, 4.0)).subdivide().subdivide()
+    cyl = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=24)
+    cyl.vertices[:, 0] += 5.0
+    both = trimesh.util.concatenate([box, cyl])
+    v = np.asarray(both.vertices, float)
+    v = v + np.random.default_rng(0).normal(scale=1e-3, size=v.shape)
+    f = np.asarray(both.faces)
+    base = simplify(v, f, project=project)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = simplify(v * scale, f, project=project)
+    assert np.array_equal(got.faces, base.faces) and np.array_equal(got.labels, base.labels)
+    np.testing.assert_allclose(got.vertices, base.vertices * scale, rtol=1e-9, atol=1e-9 * 10.0 * scale)
+    for name in ("tolerance", "noise", "max_vertex_move", "max_plane_distance", "max_distance"):
+        assert getattr(got, name) == pytest.approx(getattr(base, name) * scale, rel=1e-6, abs=1e-12 * scale), name

@@ -53,6 +53,8 @@ simplification") states the rules; in short:
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -215,13 +217,28 @@ def simplify(vertices, faces, labels=None, *, tolerance=None, curved="keep", pro
         tolerance = float(tolerance)
         if not np.isfinite(tolerance) or tolerance < 0:
             raise ValueError(f"`tolerance` must be a finite distance >= 0, got {tolerance}")
+    from meshseg.geometry import normalise_scale
     from meshseg.planar_regions import simplify_regions
 
-    if project == "surfaces" and surfaces is None:
-        from meshseg.surfaces import fit_surfaces
+    # on coordinates scaled by a power of two (exact), as the stages: no
+    # square overflows or underflows; the result in the input's units
+    vn, e = normalise_scale(v)
+    if project == "surfaces":
+        if surfaces is None:
+            from meshseg.surfaces import fit_surfaces
 
-        surfaces = fit_surfaces(v, f, lab)
-    return simplify_regions(v, f, lab, topology, tolerance, curved=curved, surfaces=surfaces)
+            surfaces = fit_surfaces(vn, f, lab)
+        else:
+            surfaces = surfaces.rescaled(-e)
+    out = simplify_regions(vn, f, lab, topology, None if tolerance is None else math.ldexp(tolerance, -e),
+                           curved=curved, surfaces=surfaces)
+    if not e:
+        return out
+    return dataclasses.replace(
+        out, vertices=np.ldexp(out.vertices, e), tolerance=math.ldexp(out.tolerance, e),
+        noise=math.ldexp(out.noise, e), max_vertex_move=math.ldexp(out.max_vertex_move, e),
+        max_plane_distance=math.ldexp(out.max_plane_distance, e),
+        max_curved_distance=math.ldexp(out.max_curved_distance, e))
 
 
 def mesh_noise(vertices, faces, labels, *, topology=None):

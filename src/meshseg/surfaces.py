@@ -109,6 +109,20 @@ class Surfaces:
     def __len__(self):
         return int(self.kind.shape[0])
 
+    def rescaled(self, exponent):
+        """The same surfaces for the mesh scaled by ``2**exponent`` (exact):
+        distances, points, radii, offsets, the noise and the diagonal scale;
+        directions, angles, ratios and relative distances stay."""
+        e = int(exponent)
+        if not e:
+            return self
+        return Surfaces(kind=self.kind, rms_distance=np.ldexp(self.rms_distance, e),
+                        max_distance=np.ldexp(self.max_distance, e), rms_distance_rel=self.rms_distance_rel,
+                        max_distance_rel=self.max_distance_rel, rms_angle=self.rms_angle, fit_ratio=self.fit_ratio,
+                        noise=math.ldexp(self.noise, e), normal_noise=self.normal_noise,
+                        diagonal=math.ldexp(self.diagonal, e),
+                        _parameters=tuple(_in_units(par, e) for par in self._parameters))
+
     def parameters(self, region) -> dict:
         """The surface parameters of `region` (copies).
 
@@ -663,27 +677,26 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None, _exponent=0):
         rms_d[r], max_d[r], rms_a[r], ratio[r] = d1, d2, math.degrees(a1), q
         params[r] = par
     diag = mesh.diagonal if mesh.diagonal > 0 else 1.0
-    e = int(_exponent)
     return Surfaces(
         kind=kind,
-        rms_distance=np.ldexp(rms_d, e),
-        max_distance=np.ldexp(max_d, e),
+        rms_distance=rms_d,
+        max_distance=max_d,
         rms_distance_rel=rms_d / diag,
         max_distance_rel=max_d / diag,
         rms_angle=rms_a,
         fit_ratio=ratio,
-        noise=math.ldexp(float(mesh.noise), e),
+        noise=float(mesh.noise),
         normal_noise=math.degrees(mesh.normal_noise),
-        diagonal=math.ldexp(float(mesh.diagonal), e),
-        _parameters=tuple(_in_units(par, e) for par in params),
-    )
+        diagonal=float(mesh.diagonal),
+        _parameters=tuple(params),
+    ).rescaled(int(_exponent))
 
 
 _LENGTHS = ("offset", "point", "center", "apex", "radius", "major_radius", "minor_radius")
 
 
 def _in_units(par, exponent):
-    """Surface parameters fitted on coordinates scaled by 2**-exponent, in the input's units."""
+    """Surface parameters of a mesh, for the mesh scaled by 2**exponent."""
     if not exponent:
         return par
     return {k: (np.ldexp(v, exponent) if isinstance(v, np.ndarray) else math.ldexp(v, exponent))
