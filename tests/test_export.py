@@ -263,3 +263,38 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(part, tmp_path)
         write_json(fresh, seg, mesh_stats={"oops": object()})
     assert not fresh.exists()
     assert sorted(os.listdir(tmp_path)) == ["p.json"]
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300])
+@pytest.mark.parametrize("suffix", [".glb", ".stl"])
+def test_single_precision_formats_refuse_coordinates_they_cannot_hold(tmp_path, scale, suffix):
+    import warnings
+
+    from meshseg.export import FormatError, write_glb, write_stl
+
+    box = trimesh.creation.box()
+    v, f = np.asarray(box.vertices) * scale, np.asarray(box.faces)
+    labels = np.arange(f.shape[0]) // 2
+    write = write_glb if suffix == ".glb" else (lambda p, *a: write_stl(p, *a))
+    with pytest.raises(FormatError, match="single"):
+        write(tmp_path / f"a{suffix}", v, f, labels)
+    assert list(tmp_path.iterdir()) == []
+    # within single precision, written without a warning, normals and all
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write(tmp_path / f"b{suffix}", np.asarray(box.vertices) * 1e30, f, labels)
+    assert (tmp_path / f"b{suffix}").stat().st_size > 0
+
+
+def test_cli_names_the_format_that_cannot_hold_the_coordinates(tmp_path, capsys):
+    from meshseg.cli import main
+    from meshseg.export import write_ply
+
+    box = trimesh.creation.box()
+    write_ply(tmp_path / "big.ply", np.asarray(box.vertices) * 1e300, np.asarray(box.faces),
+              np.zeros(len(box.faces), dtype=np.int64))
+    out = tmp_path / "out"
+    assert main(["segment", str(tmp_path / "big.ply"), "-o", str(out), "--format", "glb"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and ".glb file cannot hold coordinates" in err and "internal" not in err
+    assert not out.exists() or list(out.iterdir()) == []

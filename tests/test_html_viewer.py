@@ -100,7 +100,11 @@ def test_page_data_round_trip():
     assert [s["regions"] for s in meta["stages"]] == list(seg.stage_region_counts.values())
     order, _, _ = html_viewer.encode_triangles(f.reshape(-1), v.shape[0])
     idx = np.array(_decode(a["index_codes"].tolist(), 3 * f.shape[0])).reshape(-1, 3)
-    np.testing.assert_array_equal(a["positions"].reshape(-1, 3)[idx], v[f].astype(np.float32))
+    shown = a["positions"].reshape(-1, 3)[idx]
+    # an exact power-of-two scaling of the vertices, into [-1, 1)
+    e = int(np.frexp(np.abs(v).max())[1])
+    assert 0.5 <= np.abs(np.ldexp(v, -e)).max() < 1.0
+    np.testing.assert_array_equal(shown, np.ldexp(v[f], -e).astype(np.float32))
     np.testing.assert_array_equal(a["labels_triangle_merging"], seg.stage_labels["triangle_merging"])
     np.testing.assert_array_equal(a["labels_boundary_trimming"], seg.labels)
     np.testing.assert_array_equal(a["merges"].reshape(-1, 2), seg.hierarchy.merges)
@@ -183,3 +187,17 @@ def test_surfaces_go_in_the_page_data_only_when_the_segmentation_has_them():
     assert "surfaces" not in _parts(html_viewer.html_document(m.vertices, m.faces, paper))[0]
     paper.surfaces  # computed: now it has them
     assert _parts(html_viewer.html_document(m.vertices, m.faces, paper))[0]["surfaces"]["stage"] == "boundary_trimming"
+
+
+def test_the_page_of_a_mesh_at_1e300_shows_it_as_at_1():
+    import warnings
+
+    v, f = meshseg.demo.noisy_icosahedron(subdivisions=2)
+    seg = meshseg.segment(v, f)
+    _, a = _parts(html_viewer.html_document(v, f, seg))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        big = meshseg.segment(v * 2.0**1000, f)
+        _, b = _parts(html_viewer.html_document(v * 2.0**1000, f, big))
+    assert np.all(np.isfinite(b["positions"]))
+    np.testing.assert_array_equal(a["positions"], b["positions"])

@@ -41,6 +41,7 @@ from ._jit import njit
 
 from meshseg._validate import canonical, check_angle, check_labels, check_mesh
 from meshseg.adjacency import build_topology
+from meshseg.geometry import normalise_scale
 
 __all__ = [
     "BoundaryNetwork",
@@ -174,6 +175,9 @@ def boundary_network(vertices, faces, labels, *, trim_angle=15.0, topology=None)
     v, f = check_mesh(vertices, faces)
     angle = check_angle(trim_angle, "trim_angle")
     lab = check_labels(labels, f.shape[0])
+    # on coordinates scaled by a power of two (exact): no square of a length
+    # overflows or underflows; the lengths come back in the input's units
+    v, exponent = normalise_scale(v)
     topo = _topology(f, v.shape[0], topology)
     vadj = _vertex_adjacency(topo.edges, v.shape[0])
     ch = _chains_of(v, lab, topo, vadj, angle, border_fixed=False)
@@ -201,12 +205,12 @@ def boundary_network(vertices, faces, labels, *, trim_angle=15.0, topology=None)
         chain_vertices=cverts,
         chain_regions=cpair,
         chain_closed=cverts[coff[:-1]] == cverts[coff[1:] - 1] if nc else np.zeros(0, bool),
-        chain_lengths=lengths,
+        chain_lengths=np.ldexp(lengths, exponent),
         is_segment_vertex=seg,
         junctions=np.flatnonzero(junction).astype(np.int64),
         region_pairs=pairs.reshape(-1, 2),
-        pair_lengths=plen.astype(np.float64),
-        border_lengths=border.astype(np.float64),
+        pair_lengths=np.ldexp(plen.astype(np.float64), exponent),
+        border_lengths=np.ldexp(border.astype(np.float64), exponent),
     )
 
 

@@ -542,6 +542,10 @@ def _run_handler(args, debug):
     except Exception as exc:  # a bug: say so in one line, details with --debug
         if _caused_by_interrupt(exc):
             return _interrupted(debug)
+        export = sys.modules.get("meshseg.export")  # loaded if it raised
+        if export is not None and isinstance(exc, export.FormatError):
+            _fail(str(exc), debug)
+            return 1
         text = " ".join(str(exc).split())
         _fail(
             f"internal error: {type(exc).__name__}: {text} (rerun with --debug for the traceback)",

@@ -63,6 +63,7 @@ __all__ = [
     "write_json",
     "write_obj",
     "write_glb",
+    "FormatError",
     "write_npz",
     "write_edges",
     "write_mesh",
@@ -394,6 +395,25 @@ def write_obj(path, vertices, faces, labels):
             fh.write("".join(f"f {a} {b} {c}\n" for a, b, c in ff[starts[r] : starts[r + 1]]))
 
 
+class FormatError(ValueError):
+    """The data cannot be written in the format asked for (for example
+    coordinates beyond single precision in ``.glb`` or ``.stl``)."""
+
+
+def _check_single_precision(v, path):
+    """Refuse coordinates that a single-precision format (glTF, STL) cannot hold:
+    beyond float32's range, or so small that every one of them would round to 0."""
+    top = float(np.abs(v).max()) if v.size else 0.0
+    kind = os.path.splitext(os.fspath(path))[1] or "this"
+    limit = float(np.finfo(np.float32).max)
+    if top > limit:
+        raise FormatError(f"a {kind} file cannot hold coordinates up to {top:.3g} (single-precision floats, "
+                          f"at most {limit:.3g}); scale the mesh or write .ply, .obj or .npz")
+    if 0.0 < top < float(np.finfo(np.float32).smallest_subnormal):
+        raise FormatError(f"a {kind} file cannot hold coordinates of at most {top:.3g}: in single precision "
+                          f"they all round to 0; scale the mesh or write .ply, .obj or .npz")
+
+
 def write_glb(path, vertices, faces, labels, *, region_pairs=None):
     """Write a binary glTF (``.glb``) coloured by region.
 
@@ -419,6 +439,7 @@ def write_glb(path, vertices, faces, labels, *, region_pairs=None):
 
     v, f = check_mesh(vertices, faces)
     lab = check_labels(labels, f.shape[0])
+    _check_single_precision(v, path)
     colors = _face_colors(f, lab, region_pairs)
     mesh = trimesh.Trimesh(
         vertices=v[f].reshape(-1, 3),
@@ -440,10 +461,14 @@ def write_stl(path, vertices, faces, labels):
     OSError
         If the file cannot be written.
     """
+    from .geometry import normalise_scale
+
     v, f = check_mesh(vertices, faces)
     lab = check_labels(labels, f.shape[0])
+    _check_single_precision(v, path)
     tri = v[f]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    tn = normalise_scale(v)[0][f]  # the normals' directions, where no cross product overflows
+    n = np.cross(tn[:, 1] - tn[:, 0], tn[:, 2] - tn[:, 0])
     ln = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
     rec = np.empty(f.shape[0], dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])

@@ -9,7 +9,8 @@ from the network.
 The data are typed arrays, each deflated (zlib) and base64-encoded, that
 the page inflates with the browser's ``DecompressionStream``:
 
-- vertex positions (float32, uncompressed) and the triangles' vertex
+- vertex positions (float32, uncompressed, scaled by a power of two into
+  [-1, 1): `display_positions`) and the triangles' vertex
   indices as one byte stream (`encode_triangles`: about 0.6 bytes a
   triangle after deflating, for a 1.31M-triangle sphere);
 - the labels of stage 1 and stage 3 (uint16 or uint32); stage 2 is not
@@ -161,6 +162,14 @@ def _surfaces_meta(seg, final):
     return {"stage": final, "kinds": [str(k) for k in s.kind], "parameters": params}
 
 
+def display_positions(vertices):
+    """The float32 positions the page stores: `vertices` times the power of
+    two that puts their largest magnitude in [0.5, 1) (`normalise_scale`)."""
+    from .geometry import normalise_scale
+
+    return normalise_scale(np.asarray(vertices, dtype=np.float64))[0].astype(np.float32)
+
+
 def html_document(vertices, faces, segmentation, *, title=None):
     """The viewer page of a segmentation, as one string.
 
@@ -199,8 +208,10 @@ def html_document(vertices, faces, segmentation, *, title=None):
 
     order, newid, codes = encode_triangles(f.reshape(-1), v.shape[0])
     # positions in the order the triangles first use them, stored uncompressed
-    # (noisy float32 coordinates deflate by a few percent, at a cost)
-    put("positions", v[order].astype(np.float32), "<f4", level=0)
+    # (noisy float32 coordinates deflate by a few percent, at a cost), scaled
+    # by the power of two that brings them into [-1, 1) (exact; the page
+    # frames the camera on them, so a mesh at 1e300 or 1e-300 shows as one at 1)
+    put("positions", display_positions(v[order]), "<f4", level=0)
     put("index_codes", codes, "u1")
 
     stages = []
