@@ -173,10 +173,15 @@ def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
     faces = mesh.faces
     lists = region_face_lists(labels, k)
     pairs = np.asarray(face_pairs, dtype=np.int64).reshape(-1, 2)
-    nbrs = [[] for _ in range(labels.shape[0])]
-    for a, b in pairs.tolist():
-        nbrs[a].append(b)
-        nbrs[b].append(a)
+    # the faces across each face's edges, as offsets into one array
+    ends = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    other = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    by = np.argsort(ends, kind="stable")
+    nbr_of = other[by]
+    nbr_off = np.searchsorted(ends[by], np.arange(labels.shape[0] + 1))
+
+    def nbrs(f):
+        return nbr_of[nbr_off[f]:nbr_off[f + 1]].tolist()
     region = labels.copy()
     state = {}  # explained region -> [sums, sorted vertex ids, shape numerator, shape denominator]
 
@@ -223,7 +228,7 @@ def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
     version = {}  # explained region -> times it grew (a candidate scored before is scored again)
 
     def push(f):
-        for g in nbrs[f]:
+        for g in nbrs(f):
             r = int(region[g])
             if explained[r] and not explained[region[f]]:
                 q = score(f, r)[0]
@@ -254,7 +259,7 @@ def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
         version[r] = version.get(r, 0) + 1
         region[f] = r
         moves.append((f, int(ids[r])))
-        for g in nbrs[f]:
+        for g in nbrs(f):
             if not explained[region[g]]:
                 push(g)
     if not moves:
