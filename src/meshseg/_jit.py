@@ -54,6 +54,11 @@ def njit(*args, **kwargs):
 
 
 def _decorate(func, args, kwargs):
+    # No kernel is handed to C code or passed as a first-class function
+    # value, so none needs numba's C-callable ("cfunc") wrapper: compiling
+    # it costs about 2 CPU s of the first run, for nothing.
+    kwargs = dict(kwargs)
+    kwargs.setdefault("no_cfunc_wrapper", True)
     try:
         dispatcher = numba.njit(*args, **kwargs)(func)
     except RuntimeError as exc:
