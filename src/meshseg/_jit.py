@@ -12,6 +12,12 @@ kept in numba's file cache (``__pycache__`` beside the module, or
 - **The first use** of a kernel that is not in the cache logs, once per
   process, ``compiling kernels on first use (once, about N s)...`` at INFO
   level on the ``"meshseg"`` logger; the command line shows it on stderr.
+- **Helpers** (``njit(cache=True, helper=True)``): a kernel that only
+  other kernels call, never Python, is compiled without numba's Python
+  wrapper (the code that unboxes the arguments and boxes the result; it
+  is a large part of a small kernel's compile time). Calling a helper from
+  Python raises `TypeError` instead of entering the missing wrapper; tests
+  reach a helper through the kernel that calls it.
 """
 
 from __future__ import annotations
@@ -25,8 +31,9 @@ import numba
 from numba.core import event as _numba_event
 from numba.core import sigutils
 from numba.core import types as _types
+from numba.core.registry import CPUDispatcher
 
-__all__ = ["MeshsegWarning", "njit", "COLD_START_SECONDS"]
+__all__ = ["MeshsegWarning", "njit", "HelperDispatcher", "COLD_START_SECONDS"]
 
 logger = logging.getLogger("meshseg")
 
@@ -42,23 +49,40 @@ class MeshsegWarning(UserWarning):
     """A condition meshseg works around but the user should know of."""
 
 
-def njit(*args, **kwargs):
-    """``numba.njit``, falling back to no cache where none can be written."""
+def njit(*args, helper=False, **kwargs):
+    """``numba.njit``, falling back to no cache where none can be written.
+
+    ``helper=True`` marks a kernel that is called only from other kernels:
+    it is compiled without a Python wrapper and refuses calls from Python
+    (`TypeError`); see the module's docstring.
+    """
     if args and callable(args[0]) and len(args) == 1:
-        return _decorate(args[0], (), kwargs)
+        return _decorate(args[0], (), kwargs, helper)
 
     def wrap(func):
-        return _decorate(func, args, kwargs)
+        return _decorate(func, args, kwargs, helper)
 
     return wrap
 
 
-def _decorate(func, args, kwargs):
+class HelperDispatcher(CPUDispatcher):
+    """A kernel compiled without a Python wrapper: only kernels may call it."""
+
+    def __call__(self, *args, **kwargs):
+        raise TypeError(
+            f"{self.py_func.__module__}.{self.py_func.__qualname__} is a helper of other "
+            "kernels (compiled without a Python wrapper): call the kernel that uses it"
+        )
+
+
+def _decorate(func, args, kwargs, helper=False):
     # No kernel is handed to C code or passed as a first-class function
     # value, so none needs numba's C-callable ("cfunc") wrapper: compiling
     # it costs about 2 CPU s of the first run, for nothing.
     kwargs = dict(kwargs)
     kwargs.setdefault("no_cfunc_wrapper", True)
+    if helper:
+        kwargs["no_cpython_wrapper"] = True
     try:
         dispatcher = numba.njit(*args, **kwargs)(func)
     except RuntimeError as exc:
@@ -67,6 +91,9 @@ def _decorate(func, args, kwargs):
         _warn_no_cache()
         kwargs = dict(kwargs, cache=False)
         dispatcher = numba.njit(*args, **kwargs)(func)
+    if helper:
+        # numba would call the (missing) wrapper's null address: a crash
+        dispatcher.__class__ = HelperDispatcher
     _compile_once_per_type(dispatcher)
     if kwargs.get("cache"):
         _compile_under_lock(dispatcher)
@@ -146,16 +173,70 @@ def _compile_once_per_type(dispatcher):
     third of meshseg's helpers were compiled two to four times. Typing the
     callee on the plain types (``types.unliteral``) gives one version; the
     call with a constant converts to it, as a call with a variable does.
+
+    Likewise a signed integer narrower than 64 bits (an ``int32`` read from
+    an index array) is passed as ``int64``: the conversion is exact, and
+    numba computes with integers narrower than 64 bits in 64 bits anyway,
+    so the callee's results are the same, but it is compiled once instead
+    of once per mix of ``int32``/``int64`` arguments. Unsigned integers
+    (whose arithmetic wraps differently) and booleans keep their types.
     """
     original = dispatcher.get_call_template
 
     def get_call_template(args, kws):
         return original(
-            tuple(_types.unliteral(a) for a in args),
-            {k: _types.unliteral(v) for k, v in kws.items()},
+            tuple(_plain(a) for a in args),
+            {k: _plain(v) for k, v in kws.items()},
         )
 
     dispatcher.get_call_template = get_call_template
+
+
+def _share_overloads_with_helpers():
+    """numba's own functions (``np.empty``, sorting, ...) compile once for helpers and kernels alike.
+
+    numba keeps the implementations of its overloads per *flags of the
+    calling function*, so a helper (compiled without the Python wrapper)
+    would compile every overload it uses a second time, beside the one
+    compiled for the kernels that have the wrapper. Only the flags an
+    overload inherits (``nrt``, ``fastmath``, ``error_model``,
+    ``forceinline``) change its code; the wrapper flags concern the
+    caller's own entry points. So while a function without a Python
+    wrapper is typed, its overloads are looked up under the wrapper flags
+    of an ordinary kernel (the inherited flags unchanged): one compile
+    each. Where numba's internals differ, nothing changes but the time.
+    """
+    try:
+        from numba.core import targetconfig
+        from numba.core.typing import templates
+
+        template = templates._OverloadFunctionTemplate
+        original = template._get_impl
+        stack = targetconfig.ConfigStack
+    except Exception:  # numba's internals moved: overloads compile per flags, as numba does
+        return
+
+    def _get_impl(self, args, kws):
+        flags = stack.top_or_none()
+        if flags is None or not getattr(flags, "no_cpython_wrapper", False):
+            return original(self, args, kws)
+        shared = flags.copy()
+        shared.no_cpython_wrapper = False
+        shared.no_cfunc_wrapper = True
+        with stack().enter(shared):
+            return original(self, args, kws)
+
+    template._get_impl = _get_impl
+
+
+_share_overloads_with_helpers()
+
+
+def _plain(t):
+    t = _types.unliteral(t)
+    if isinstance(t, _types.Integer) and t.signed and t.bitwidth < 64:
+        return _types.int64
+    return t
 
 
 def _warn_no_cache():

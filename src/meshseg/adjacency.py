@@ -155,7 +155,7 @@ def _topology_arrays(faces, n):
     return offsets, star, edges, face_edges, e_off, e_faces, pairs
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _vertex_stars(faces, n):
     """CSR of the faces around each vertex (a face listed once per distinct corner)."""
     m = faces.shape[0]
@@ -184,7 +184,7 @@ def _vertex_stars(faces, n):
     return counts, star
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _edges_and_faces(faces, offsets, star):
     """Unique edges, the edge of each face side, and the faces of each edge.
 
@@ -288,7 +288,7 @@ def _edges_and_faces(faces, offsets, star):
     return edges[:n_edges].copy(), face_edges, e_off[: n_edges + 1].copy(), e_faces[:n_inc].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _ring_position(e_faces, lo, hi, f):
     """Index of face `f` in the ascending ``e_faces[lo:hi]``."""
     while hi - lo > 1:
@@ -300,7 +300,7 @@ def _ring_position(e_faces, lo, hi, f):
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def ring_neighbours(e_faces, lo, hi, f):
     """The faces before and after face `f` in the ring ``e_faces[lo:hi]`` of
     a fan (D1b; ascending, the last followed by the first)."""
@@ -310,7 +310,7 @@ def ring_neighbours(e_faces, lo, hi, f):
     return prev, nxt
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _adjacent_on(e, f, g, e_off, e_faces):
     """Whether faces f and g, both on edge e, are adjacent through it (D1, D1b)."""
     lo = e_off[e]
@@ -321,7 +321,7 @@ def _adjacent_on(e, f, g, e_off, e_faces):
     return g == prev or g == nxt
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
     """Whether face g is adjacent to f through one of f's sides 0..k-1 (so
     the pair was emitted there)."""
@@ -335,7 +335,7 @@ def _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _face_pairs(face_edges, e_off, e_faces):
     m = face_edges.shape[0]
     # Room for every pair of faces on each edge (k faces -> k(k-1)/2 pairs,

@@ -545,7 +545,7 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, all_edges, 
     return bverts, bedges[:nbe].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _next_boundary_edge(v, vadj_off, vadj_edge, is_bnd, used, cursor):
     """The first unused boundary edge at `v`, in edge-id order, or -1.
 
@@ -717,7 +717,7 @@ def _extract(points, off, verts, cyclic, cand, min_keep, groups, trim_angle):
     return keep
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _cos(vertices, v, p, x):
     """Cosine of the angle at `v` between `p` and `x`; 2.0 if an edge has zero length."""
     ax = vertices[p, 0] - vertices[v, 0]

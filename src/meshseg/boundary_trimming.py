@@ -326,7 +326,7 @@ def _compact_kernel(lab, mx):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _edge_lengths(vertices, edges):
     out = np.empty(edges.shape[0], dtype=np.float64)
     for e in range(edges.shape[0]):

@@ -156,7 +156,7 @@ def _face_geometry(vertices, faces, tiny_sq):
     return normals, areas, degenerate
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", helper=True)
 def _before(vertices, p, q):
     """Whether vertex p's coordinates come before q's (lexicographically)."""
     for j in range(3):

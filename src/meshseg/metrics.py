@@ -253,7 +253,7 @@ def _cut_discrepancy(mesh, cut_a, cut_b):
     return float(d.sum() / d.size / radius)
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _heap_push(keys, vals, size, key, val):
     i = size
     keys[i] = key
@@ -268,7 +268,7 @@ def _heap_push(keys, vals, size, key, val):
     return size + 1
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _heap_pop(keys, vals, size):
     """Remove the root; the caller reads it first. Returns the new size."""
     size -= 1

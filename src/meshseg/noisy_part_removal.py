@@ -16,7 +16,7 @@ import numpy as np
 from ._jit import njit
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _ball(v0, depth, vadj_off, vadj_nbr, mark, dist, stamp, queue):
     """Breadth-first ball of mesh-edge radius `depth`; returns its size (members in `queue`)."""
     mark[v0] = stamp
@@ -40,7 +40,7 @@ def _ball(v0, depth, vadj_off, vadj_nbr, mark, dist, stamp, queue):
     return tail
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _edge_len(vertices, a, b):
     dx = vertices[a, 0] - vertices[b, 0]
     dy = vertices[a, 1] - vertices[b, 1]
@@ -48,7 +48,7 @@ def _edge_len(vertices, a, b):
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _edge_touches(e, region, e_off, e_faces, labels):
     for i in range(e_off[e], e_off[e + 1]):
         if labels[e_faces[i]] == region:
@@ -56,7 +56,7 @@ def _edge_touches(e, region, e_off, e_faces, labels):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _face_within(f, faces, mark, dist, stamp, lim):
     for k in range(3):
         v = faces[f, k]
@@ -65,7 +65,7 @@ def _face_within(f, faces, mark, dist, stamp, lim):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _heap_push(hk, hi, size, key, idx):
     """Push ``(key, idx)`` onto the binary min-heap ``hk, hi`` of `size` entries."""
     j = size
@@ -81,7 +81,7 @@ def _heap_push(hk, hi, size, key, idx):
     return size + 1
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _heap_pop(hk, hi, size):
     """Remove the root of the heap; returns the new size (the root is read before)."""
     size -= 1
@@ -105,7 +105,7 @@ def _heap_pop(hk, hi, size):
     return size
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, vadj_off, vadj_nbr,
               vadj_edge, slot_len, slot_faces, mark, dist, ball_stamp, queue, loc, stamp, sdd,
               sint, hk, hi):
@@ -198,7 +198,7 @@ def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, va
     return sdd[ld], path
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces):
     """Per vertex-adjacency slot: the edge's length and its faces.
 
@@ -224,7 +224,7 @@ def _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces):
     return length, faces
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _touch(fs, nf, faces, depth, vadj_off, vadj_nbr, mark, dist, queue, stamp, touch, clock):
     """Record a label change of faces ``fs[:nf]``: a new `clock` tick on every vertex
     within `depth` mesh edges of them (multi-source breadth-first search)."""
@@ -258,7 +258,7 @@ def _touch(fs, nf, faces, depth, vadj_off, vadj_nbr, mark, dist, queue, stamp, t
                 tail += 1
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _try_remove(dv, de, ra, rb, order, nball, vertices, faces, labels, face_edges,
                 e_off, e_faces, vadj_off, vadj_nbr, vadj_edge, slot_len, slot_faces, dirty, vmark,
                 vdist,

@@ -307,7 +307,7 @@ def _edge_neighbours(pairs, degenerate, centroids, areas, inv_s):
     return off, nbr, w_space
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _range_term(n0, n1, n2, g0, g1, g2, unoriented):
     """Sign and squared chord ``|n - g|^2`` of neighbour normal g for normal n
     (g flipped to agree when `unoriented` and it points away)."""
@@ -319,7 +319,7 @@ def _range_term(n0, n1, n2, g0, g1, g2, unoriented):
     return sign, max(0.0, 2.0 - 2.0 * d)
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _unit_or(s0, s1, s2, n0, n1, n2, weight):
     """The sum s normalised, or n when s vanishes (or overflows): when its
     length is at most `CANCEL` times `weight`, the sum of its terms' weights,
@@ -452,13 +452,13 @@ def _spatial_weights(ring_off, ring, centroids, areas, inv_s):
     return w_space
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _chord2(a0, a1, a2, b0, b1, b2):
     """``|a - b|^2``."""
     return (a0 - b0) ** 2 + (a1 - b1) ** 2 + (a2 - b2) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _side(j0, j1, j2, a0, a1, a2, unoriented):
     """+1, or -1 when `unoriented` and a points away from j.
 
@@ -471,7 +471,7 @@ def _side(j0, j1, j2, a0, a1, a2, unoriented):
     return 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _guidance(cur, areas, degenerate, e_off, e_nbr, ring_off, ring, eps, unoriented, pos, buf, score, mean,
               guide):
     """Write the guidance normals of `cur` to `guide` (module notes): every

@@ -131,7 +131,7 @@ class RegionHierarchy:
         return _replay_labels(k, merges, canonical(self.base_labels, np.int64))
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _replay(k, merges):
     parent = np.arange(k)
     for i in range(merges.shape[0]):
@@ -245,7 +245,7 @@ def region_merging_kernel(labels, face_pairs, normals, areas, flip, unoriented):
 # Heap of (key = -dot, lo, hi, region, stamp); lexicographic on the first 3.
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _less(hk, hlo, hhi, i, j):
     if hk[i] != hk[j]:
         return hk[i] < hk[j]
@@ -254,7 +254,7 @@ def _less(hk, hlo, hhi, i, j):
     return hhi[i] < hhi[j]
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _swap(hk, hlo, hhi, hr, hs, i, j):
     hk[i], hk[j] = hk[j], hk[i]
     hlo[i], hlo[j] = hlo[j], hlo[i]
@@ -263,7 +263,7 @@ def _swap(hk, hlo, hhi, hr, hs, i, j):
     hs[i], hs[j] = hs[j], hs[i]
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _sift_up(hk, hlo, hhi, hr, hs, i):
     while i > 0:
         p = (i - 1) // 2
@@ -274,7 +274,7 @@ def _sift_up(hk, hlo, hhi, hr, hs, i):
             break
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _sift_down(hk, hlo, hhi, hr, hs, n, i):
     while True:
         a = 2 * i + 1
@@ -291,7 +291,7 @@ def _sift_down(hk, hlo, hhi, hr, hs, n, i):
             break
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _find(parent, x):
     root = x
     while parent[root] != root:
@@ -303,7 +303,7 @@ def _find(parent, x):
     return root
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _better(d1, a1, b1, d2, a2, b2):
     """Whether pair 1 (dot d1, ids a1 < b1) comes before pair 2."""
     if d1 != d2:
@@ -313,7 +313,7 @@ def _better(d1, a1, b1, d2, a2, b2):
     return b1 < b2
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _owns(size, r, y):
     """Whether region r (not y) tracks the edge (r, y): the larger region does."""
     if size[r] != size[y]:
@@ -321,7 +321,7 @@ def _owns(size, r, y):
     return r < y
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _pair_dot(N, r, y, unoriented):
     d = N[r, 0] * N[y, 0] + N[r, 1] * N[y, 1] + N[r, 2] * N[y, 2]
     if unoriented:
@@ -336,7 +336,7 @@ _ANG_MARGIN = 1e-9
 _DOT_MARGIN = 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _ang6(x0, x1, x2, y0, y1, y2, unoriented):
     """Angle in radians between unit vectors x and y (as lines when unoriented).
 
@@ -351,7 +351,7 @@ def _ang6(x0, x1, x2, y0, y1, y2, unoriented):
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), d)
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _hsift_up(ha, hk, s0, i):
     while i > 0:
         p = (i - 1) >> 1
@@ -363,7 +363,7 @@ def _hsift_up(ha, hk, s0, i):
             break
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _hsift_down(ha, hk, s0, n, i):
     while True:
         c = 2 * i + 1
@@ -379,13 +379,13 @@ def _hsift_down(ha, hk, s0, n, i):
             break
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _block_rows(cap, r, need):
     """Rows `_move_block` takes from the top of the pool for block r to hold `need` entries."""
     return 0 if cap[r] >= need else max(2 * need, 4)
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _move_block(pa, pk, s0, cnt, cap, top, r, need):
     """Make block r of the pool (pa, pk) hold `need` entries: a block that
     must grow moves to the top, with twice the room. The caller makes sure
@@ -402,7 +402,7 @@ def _move_block(pa, pk, s0, cnt, cap, top, r, need):
     return top
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _compacted(pa, pk, s0, cnt, cap, need):
     """The live blocks (cap > 0) of the pool (pa, pk) copied to a fresh pool
     twice their total size plus `need` (and 64); returns it and its top."""
@@ -424,7 +424,7 @@ def _compacted(pa, pk, s0, cnt, cap, need):
     return na, nk, t
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented):
     """Drop stale and repeated entries of r's heap, re-key them at r's current normal."""
     s0 = hs0[r]
@@ -446,7 +446,7 @@ def _rebuild(r, ha, hk, hs0, hn, N, ref, ver, mark, tick, unoriented):
     ref[r, 2] = N[r, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
     """Exact best owned pair of r: returns (dot, partner or -1, entries visited).
 
@@ -510,7 +510,7 @@ def _query(r, ha, hk, hs0, hn, N, ver, unoriented, drift, aa, ai):
     return bd, bn, visits
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", helper=True)
 def _acos_above(t):
     """An upper bound on ``acos(t)`` (pi for t <= -1), within 0.1% of it
     below 30 degrees, from arithmetic and a square root only: `_query`
@@ -532,7 +532,7 @@ def _acos_above(t):
     return min(math.pi, 2.0 * (y + y * yy / (6.0 * (1.0 - yy))))
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _push_region(hk, hlo, hhi, hr, hs, hn, r, y, d, st):
     """Push region r with best pair (r, y) of dot d onto the region heap; returns the new size."""
     hk[hn] = -d
@@ -881,7 +881,7 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift, roo
     return merges[:q].copy(), mdots[:q].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _grow(hk, hlo, hhi, hr, hs):
     n = hk.shape[0]
     nk = np.empty(2 * n)

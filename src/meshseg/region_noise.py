@@ -94,7 +94,7 @@ def _region_normals_kernel(labels, normals, areas, k):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _may_trim(noisy, rn, r, s):
     """Whether trimming may move triangles between regions r and s.
 
@@ -111,7 +111,7 @@ def _may_trim(noisy, rn, r, s):
     return noisy[r] == 1 or noisy[s] == 1
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _face_noise(f, labels, csum, face_edges, e_off, e_faces, normals, degenerate, cos_noise):
     """Whether face `f` looks noisy within its region: 0 not judged, 1 no, 2 yes.
 
@@ -207,12 +207,12 @@ def _corner_sums(vertices, faces):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _cross(x0, x1, x2, y0, y1, y2):
     return x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _noise_flag(judged, noisy):
     """-1: fewer than `MIN_FACES` judged faces; 1: at least half of them noisy; else 0."""
     if judged < MIN_FACES:

@@ -87,12 +87,12 @@ SCRATCH_MIN = 64
 REMEMBER_REJECTIONS = True
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _dot(a0, a1, a2, b0, b1, b2):
     return a0 * b0 + a1 * b1 + a2 * b2
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _angle(a0, a1, a2, b0, b1, b2):
     """Accurate angle between unit vectors a and b (atan2 of |a x b|, a.b)."""
     cx = a1 * b2 - a2 * b1
@@ -101,7 +101,7 @@ def _angle(a0, a1, a2, b0, b1, b2):
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), a0 * b0 + a1 * b1 + a2 * b2)
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _root(link, x):
     """Root of x and x's parity to it; ``link[x] = 2 * parent + parity``.
 
@@ -128,7 +128,7 @@ def _root(link, x):
     return r, p
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _brute_min_dot(normals, link, nxt, head_a, head_b, flip_b, absolute):
     """Smallest dot over all member pairs of two regions.
 
@@ -157,7 +157,7 @@ def _brute_min_dot(normals, link, nxt, head_a, head_b, flip_b, absolute):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _members(normals, link, nxt, r, sign, unoriented, out, n0):
     """Write the unit normals of region r's members, in r's frame times
     `sign`, to ``out[n0:]``; returns the new count."""
@@ -177,7 +177,7 @@ def _members(normals, link, nxt, r, sign, unoriented, out, n0):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _pops(xs, ys, o, a, b):
     """Whether the chain o -> a -> b drops a: a right turn, or a on the way.
 
@@ -200,7 +200,7 @@ def _pops(xs, ys, o, a, b):
     return ax * bx + ay * by >= 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _basis(c0, c1, c2):
     """An orthonormal basis (u, w) of the plane orthogonal to unit vector c."""
     if abs(c0) < 0.6:
@@ -226,7 +226,7 @@ def _basis(c0, c1, c2):
 SORT_SMALL = 24
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _sort_long(xs, ys, n, order):
     """``order[:n]``: the points sorted by (x, y) (mergesort, then ties in x by y)."""
     order[:n] = np.argsort(xs[:n], kind="mergesort")
@@ -239,7 +239,7 @@ def _sort_long(xs, ys, n, order):
         order[j] = oi
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _sort_short(xs, ys, n, order):
     """``order[:n]``: the points sorted by (x, y) (insertion sort)."""
     for i in range(n):
@@ -252,7 +252,7 @@ def _sort_short(xs, ys, n, order):
         order[j] = i
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _monotone_chain(xs, ys, n, order, hull):
     """Andrew's monotone chain on points (xs, ys)[:n], sorted by (x, y) in
     ``order[:n]``; hull indices -> `hull`.
@@ -279,7 +279,7 @@ def _monotone_chain(xs, ys, n, order, hull):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _inside(pool, s, k, x, y):
     """Whether (x, y) is inside or on the convex CCW polygon pool[s:s+k, 3:5] (k >= 3)."""
     for i in range(k):
@@ -293,7 +293,7 @@ def _inside(pool, s, k, x, y):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _project(buf, sx, sy, n0, n1, bas):
     """Gnomonic projection of ``buf[n0:n1]`` at ``bas[0:3]`` onto the basis
     ``bas[3:6]``, ``bas[6:9]`` of its tangent plane."""
@@ -306,7 +306,7 @@ def _project(buf, sx, sy, n0, n1, bas):
         sy[i] = (q0 * bas[6] + q1 * bas[7] + q2 * bas[8]) / h
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _set_basis(normals, r, bas):
     bas[0] = normals[r, 0]
     bas[1] = normals[r, 1]
@@ -320,7 +320,7 @@ def _set_basis(normals, r, bas):
     bas[8] = w2
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _grown_pool(pool, link, ri, need):
     """The live hulls compacted into a new pool with at least `need` free
     rows at its top (its size doubled until they are at most half of it);
@@ -346,7 +346,7 @@ def _grown_pool(pool, link, ri, need):
     return npool, t2
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _store_hull(pool, top, ri, rf, r, buf, sx, sy, sh, k):
     """Make ``buf[sh[:k]]`` region r's hull, and its cone's axis the mean of
     the hull vertices.
@@ -396,13 +396,13 @@ def _store_hull(pool, top, ri, rf, r, buf, sx, sy, sh, k):
     return top, chord
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _chord_radius(chord):
     """The cone radius of `_store_hull`'s largest squared chord (with slack)."""
     return 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(chord))) + 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _merged_cone(cw0, cw1, cw2, r1, c0, c1, c2, r2, gap):
     """The smallest cone covering the cones (cw, r1) and (c, r2): its axis
     and radius. `gap` is the angle between the axes, or negative when not
@@ -430,19 +430,19 @@ def _merged_cone(cw0, cw1, cw2, r1, c0, c1, c2, r2, gap):
     return n0 / nrm, n1 / nrm, n2 / nrm, r + 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _n_points(ri, r):
     """How many points region r offers a hull: its hull's vertices, or its members."""
     return ri[r, 2] if ri[r, 2] > 0 else ri[r, 0]
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _remembers(ri, r, key):
     """Whether region r's record holds the rejection `key` (2 * root + flip)."""
     return ri[r, 5] == key or ri[r, 6] == key or ri[r, 7] == key
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _remember(ri, r, key):
     """Push the rejection `key` onto region r's record, dropping the oldest of three."""
     ri[r, 7] = ri[r, 6]

@@ -80,7 +80,7 @@ def mesh_statistics(vertices, faces, *, topology=None):
     }
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _root(parent, x):
     while parent[x] != x:
         parent[x] = parent[parent[x]]
@@ -88,7 +88,7 @@ def _root(parent, x):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _components(parent):
     n = 0
     for f in range(parent.shape[0]):

@@ -220,7 +220,7 @@ def _order_keys(dots):
     return keys, shift, pbits
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _sort_run(keys, i, j, dots, mask):
     """Stable sort of ``keys[i:j]`` by decreasing dot of their positions
     (``key & mask``); its own kernel: the temporaries would otherwise cost
@@ -238,7 +238,7 @@ def _sort_run(keys, i, j, dots, mask):
 # face within its region.
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _find(parent, parity, x):
     # First pass: root and parity of x.
     root = x

@@ -16,7 +16,7 @@ from meshseg.noisy_part_removal import _ball, _touch, _try_remove
 from meshseg.region_noise import _may_trim
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _cpos(t, length, cyc, bwd):
     """Chain position of walk position `t`."""
     if cyc:
@@ -25,7 +25,7 @@ def _cpos(t, length, cyc, bwd):
     return length - t if bwd else t
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _pred_vertex(q, coff, cverts, seg):
     """Segment-vertex next to the junction end ``q = 2 * chain + end`` of a chain."""
     c = q // 2
@@ -42,7 +42,7 @@ def _pred_vertex(q, coff, cverts, seg):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_nbr, vmark,
               vdist, queue, rmark, stamp):
     """Whether region `r` lies within `order` mesh edges of one of its boundary vertices.
@@ -93,7 +93,7 @@ def _is_small(r, faces, reg_off, reg_faces, order, on_boundary, vadj_off, vadj_n
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _absorb_small(noisy, rn, faces, labels, nb_off, nb_ids, on_border, on_boundary, reg_off, reg_faces,
                   order, dirty, vadj_off, vadj_nbr, vmark, vdist, queue, rmark, stamp, reach,
                   tmark, tdist, tqueue, touch, clock):
@@ -195,7 +195,7 @@ def _chain_preds(coff, cverts, seg, partner):
     return pred
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _same_window(cverts, seg, o, length, cyc, bwd, iv, pcverts, pseg, po, plen, pcyc, pbwd, piv,
                  width, at_end):
     """Whether a walk from walk position `iv` reads the chain data a previous walk read.
