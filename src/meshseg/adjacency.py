@@ -23,6 +23,7 @@ from ._jit import njit
 
 from ._prefetch import prefetch
 from ._validate import canonical
+from .stable_sort import stable_argsort
 
 __all__ = ["Topology", "build_topology", "MAX_FACES", "FAN_LIMIT"]
 
@@ -259,7 +260,7 @@ def _edges_and_faces(faces, offsets, star):
         # Group by b, keeping the star order (faces ascending) within a group:
         # a stable sort on b does both. The edges of a get ids in increasing b.
         if nb > 32:
-            order[:nb] = np.argsort(buf_b[:nb], kind="mergesort")
+            stable_argsort(buf_b, nb, order)
         else:
             for i in range(nb):
                 x = buf_b[i]

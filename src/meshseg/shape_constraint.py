@@ -68,6 +68,7 @@ import numpy as np
 
 from ._jit import njit
 from ._prefetch import prefetch as _prefetch
+from .stable_sort import stable_argsort
 
 __all__ = []
 
@@ -217,7 +218,7 @@ def _basis(c0, c1, c2):
     return u0, u1, u2, w0, w1, w2
 
 
-# Point sets longer than this are sorted by np.argsort, shorter ones by
+# Point sets longer than this are sorted by `stable_argsort`, shorter ones by
 # insertion. The two sorts and the chain are separate kernels so that the
 # common case never passes an array to a function that calls into a library:
 # numba cannot prune the reference counting of array arguments around such
@@ -229,7 +230,7 @@ SORT_SMALL = 24
 @njit(cache=True, helper=True)
 def _sort_long(xs, ys, n, order):
     """``order[:n]``: the points sorted by (x, y) (mergesort, then ties in x by y)."""
-    order[:n] = np.argsort(xs[:n], kind="mergesort")
+    stable_argsort(xs, n, order)
     for i in range(1, n):  # ties in x by y (rare)
         j = i
         oi = order[i]

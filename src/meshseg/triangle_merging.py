@@ -28,6 +28,7 @@ from .adjacency import build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
 from .shape_constraint import _lsc_merge
+from .stable_sort import stable_argsort
 
 __all__ = ["merge_triangles"]
 
@@ -227,7 +228,9 @@ def _sort_run(keys, i, j, dots, mask):
     reference counting on every step of `_sorted_pairs`' loop."""
     run = keys[i:j].copy()
     pos = (run & mask).astype(np.int64)
-    sub = np.argsort(-dots[pos], kind="mergesort")
+    neg = -dots[pos]
+    sub = np.empty(j - i, np.int64)
+    stable_argsort(neg, j - i, sub)
     for a in range(j - i):
         keys[i + a] = run[sub[a]]
 
