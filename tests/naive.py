@@ -384,3 +384,42 @@ def assign_degenerate(labels, faces, degenerate, fan_limit=None):
         for f, lab in decided.items():
             out[f] = lab
             done[f] = True
+
+
+def segment_vertices(points, fixed, trim_angle):
+    """`meshseg.boundary_network.segment_vertices` with `heapq`: the greedy
+    removal of the flattest vertex of a closed loop (ties by position),
+    ``180 - ABV`` from the kernel `_turn` (the rule, not the angle, is checked)."""
+    import heapq
+
+    from meshseg.boundary_network import _turn
+
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    k = p.shape[0]
+    keep = [True] * k
+    if k <= 3:
+        return np.array(keep)
+    prv = [(i - 1) % k for i in range(k)]
+    nxt = [(i + 1) % k for i in range(k)]
+    cur = {}
+    heap = []
+    for i in range(k):
+        if not fixed[i]:
+            cur[i] = _turn(p, prv[i], i, nxt[i])
+            if cur[i] <= trim_angle:
+                heapq.heappush(heap, (cur[i], i))
+    remaining = k
+    while heap:
+        d, i = heapq.heappop(heap)
+        if not keep[i] or d != cur[i] or remaining <= 3:
+            continue
+        keep[i] = False
+        remaining -= 1
+        a, b = prv[i], nxt[i]
+        nxt[a], prv[b] = b, a
+        for q in (a, b):
+            if not fixed[q] and keep[q]:
+                cur[q] = _turn(p, prv[q], q, nxt[q])
+                if cur[q] <= trim_angle:
+                    heapq.heappush(heap, (cur[q], q))
+    return np.array(keep)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 from conftest import subdivided_box
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from meshseg.adjacency import build_topology
@@ -590,3 +590,23 @@ def test_fragments_on_noisy_planes_are_still_absorbed():
 def face_normals_of(v, f):
     n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+_TIES = [[2, -2], [-2, -2], [1, 2], [2, 1], [2, 2], [-2, -2], [2, -2], [2, 2], [2, -1], [-2, 0], [2, -1]]
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.tuples(st.integers(-2, 2), st.integers(-2, 2)), min_size=3, max_size=14),
+    st.lists(st.booleans(), min_size=14, max_size=14),
+    st.sampled_from([1e-9, 10.0, 45.0, 90.0, 135.0, 179.999]),
+)
+@example(_TIES, [False] * 9 + [True, False], 179.999)
+def test_segment_vertices_equal_the_heapq_reference(corners, fixed, angle):
+    """Planar grid points: many exact ties in the angle (collinear runs, right
+    angles, repeated points), where the order of removals decides the result."""
+    import naive
+
+    p = np.c_[np.array(corners, dtype=np.float64), np.zeros(len(corners))]
+    fx = np.array(fixed[: len(p)])
+    np.testing.assert_array_equal(segment_vertices(p, fx, trim_angle=angle), naive.segment_vertices(p, fx, angle))

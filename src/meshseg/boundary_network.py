@@ -32,12 +32,12 @@ Every kernel is jitted (``cache=True``); the first call compiles them
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from ._jit import njit
+from .stable_sort import stable_argsort
 
 from meshseg._validate import canonical, check_angle, check_labels, check_mesh
 from meshseg.adjacency import build_topology
@@ -504,7 +504,8 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, all_edges, 
         is_bnd[e] = True
         if nbe == bedges.shape[0]:
             grown = np.empty(2 * nbe, dtype=np.int64)
-            grown[:nbe] = bedges
+            for i in range(nbe):  # no slice assignment (see region_merging._grow)
+                grown[i] = bedges[i]
             bedges = grown
         bedges[nbe] = e
         nbe += 1
@@ -519,7 +520,13 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, all_edges, 
                 bverts[nbv] = v
                 nbv += 1
                 bdeg[v] = -bdeg[v]  # collected
-    bverts = np.sort(bverts[:nbv])
+    # ascending (numba's np.sort would be a second sort to compile)
+    order = np.empty(nbv, dtype=np.int64)
+    stable_argsort(bverts, nbv, order)
+    sorted_verts = np.empty(nbv, dtype=np.int64)
+    for i in range(nbv):
+        sorted_verts[i] = bverts[order[i]]
+    bverts = sorted_verts
     for v in bverts:
         bdeg[v] = -bdeg[v]
         if bdeg[v] != 2 or nonmanifold[v]:
@@ -629,6 +636,54 @@ def _turn(points, u, v, w):
     return 180.0 - math.degrees(math.acos(c))
 
 
+@njit(cache=True, helper=True)
+def _heap_push(hd, hv, hp, n, d, v, p):
+    """Push (d, v, p) on the binary min-heap of tuples ``hd, hv, hp[:n]``; returns n + 1.
+
+    The order is that of Python's tuples (and `heapq`): by d, then v, then p.
+    """
+    i = n
+    while i > 0:
+        up = (i - 1) >> 1
+        if hd[up] < d or (hd[up] == d and (hv[up] < v or (hv[up] == v and hp[up] <= p))):
+            break
+        hd[i] = hd[up]
+        hv[i] = hv[up]
+        hp[i] = hp[up]
+        i = up
+    hd[i] = d
+    hv[i] = v
+    hp[i] = p
+    return n + 1
+
+
+@njit(cache=True, helper=True)
+def _heap_pop(hd, hv, hp, n):
+    """Remove the least entry of the heap (the caller reads ``[0]`` first); returns n - 1."""
+    n -= 1
+    d = hd[n]
+    v = hv[n]
+    p = hp[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        r = c + 1
+        if r < n and (hd[r] < hd[c] or (hd[r] == hd[c] and (hv[r] < hv[c] or (hv[r] == hv[c] and hp[r] < hp[c])))):
+            c = r
+        if d < hd[c] or (d == hd[c] and (v < hv[c] or (v == hv[c] and p <= hp[c]))):
+            break
+        hd[i] = hd[c]
+        hv[i] = hv[c]
+        hp[i] = hp[c]
+        i = c
+    hd[i] = d
+    hv[i] = v
+    hp[i] = p
+    return n
+
+
 @njit(cache=True)
 def _extract(points, off, verts, cyclic, cand, min_keep, groups, trim_angle):
     """Greedy segment-vertex extraction on every sequence of a CSR at once.
@@ -649,7 +704,12 @@ def _extract(points, off, verts, cyclic, cand, min_keep, groups, trim_angle):
     cur = np.full(s, np.inf)
     seq_of = np.zeros(s, dtype=np.int64)
     remaining = np.zeros(nseq, dtype=np.int64)
-    heap = [(np.inf, np.int64(-1), np.int64(-1))]
+    # the heap of (d, vertex id, position), ordered as tuples; each removal
+    # pushes at most two entries, so 3 * s + 1 bound the pushes
+    hd = np.empty(3 * s + 1)
+    hv = np.empty(3 * s + 1, dtype=np.int64)
+    hp = np.empty(3 * s + 1, dtype=np.int64)
+    hn = 0
     n_groups = 0
     for c in range(nseq):
         n_groups = max(n_groups, groups[c, 0] + 1, groups[c, 1] + 1)
@@ -679,11 +739,12 @@ def _extract(points, off, verts, cyclic, cand, min_keep, groups, trim_angle):
                 d = _turn(points, verts[prv[p]], verts[p], verts[nxt[p]])
                 cur[p] = d
                 if d <= trim_angle:
-                    heap.append((d, verts[p], np.int64(p)))
-    heapq.heapify(heap)
-    while len(heap) > 0:
-        d, _, p = heapq.heappop(heap)
-        if p < 0 or d > trim_angle:
+                    hn = _heap_push(hd, hv, hp, hn, d, verts[p], p)
+    while hn > 0:
+        d = hd[0]
+        p = hp[0]
+        hn = _heap_pop(hd, hv, hp, hn)
+        if d > trim_angle:
             break
         if not keep[p] or d != cur[p]:
             continue
@@ -710,7 +771,7 @@ def _extract(points, off, verts, cyclic, cand, min_keep, groups, trim_angle):
                 nd = _turn(points, verts[prv[q]], verts[q], verts[nxt[q]])
                 cur[q] = nd
                 if nd <= trim_angle:
-                    heapq.heappush(heap, (nd, verts[q], q))
+                    hn = _heap_push(hd, hv, hp, hn, nd, verts[q], q)
     for c in range(nseq):
         if cyclic[c]:
             keep[off[c + 1] - 1] = keep[off[c]]

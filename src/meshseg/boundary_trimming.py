@@ -399,12 +399,17 @@ def _region_neighbours(coff, cedges, cpair, edge_len, k):
 
 @njit(cache=True)
 def _candidate_edges(bedges, dirty, vadj_off, vadj_edge, ne):
-    """Ascending ids of `bedges` and of the edges at `dirty` vertices."""
+    """Ascending ids of `bedges` and of the edges at `dirty` vertices.
+
+    The marks over all `ne` edges are read in order (the marking is O(ne)
+    already), which gives the ids ascending without a sort.
+    """
     mark = np.zeros(ne, dtype=np.bool_)
     count = 0
     for e in bedges:
-        mark[e] = True
-        count += 1
+        if not mark[e]:
+            mark[e] = True
+            count += 1
     for v in range(dirty.shape[0]):
         if dirty[v]:
             for j in range(vadj_off[v], vadj_off[v + 1]):
@@ -414,19 +419,11 @@ def _candidate_edges(bedges, dirty, vadj_off, vadj_edge, ne):
                     count += 1
     out = np.empty(count, dtype=np.int64)
     k = 0
-    for e in bedges:
-        mark[e] = False
-        out[k] = e
-        k += 1
-    for v in range(dirty.shape[0]):
-        if dirty[v]:
-            for j in range(vadj_off[v], vadj_off[v + 1]):
-                e = vadj_edge[j]
-                if mark[e]:
-                    mark[e] = False
-                    out[k] = e
-                    k += 1
-    return np.sort(out[:k])
+    for e in range(ne):
+        if mark[e]:
+            out[k] = e
+            k += 1
+    return out
 
 
 @njit(cache=True)

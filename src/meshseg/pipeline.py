@@ -715,8 +715,9 @@ def _spread_degenerate(labels, degenerate, face_edges, e_off, e_faces):
                         if nc == cand.shape[0]:
                             nc2 = np.empty(2 * nc, dtype=np.int64)
                             nv2 = np.empty(2 * nc, dtype=np.int64)
-                            nc2[:nc] = cand[:nc]
-                            nv2[:nc] = votes[:nc]
+                            for c in range(nc):  # no slice assignment (see region_merging._grow)
+                                nc2[c] = cand[c]
+                                nv2[c] = votes[c]
                             cand = nc2
                             votes = nv2
                         cand[nc] = lg

@@ -883,15 +883,18 @@ def _greedy(k, labels, normals, areas, sign, rp, unoriented, tol, max_drift, roo
 
 @njit(cache=True, helper=True)
 def _grow(hk, hlo, hhi, hr, hs):
+    """The heap's arrays at twice their size (copied by a loop: an array
+    assigned to a slice makes numba compile its shape-mismatch message)."""
     n = hk.shape[0]
     nk = np.empty(2 * n)
     nlo = np.empty(2 * n, dtype=np.int64)
     nhi = np.empty(2 * n, dtype=np.int64)
     nr = np.empty(2 * n, dtype=np.int64)
     ns = np.empty(2 * n, dtype=np.int64)
-    nk[:n] = hk
-    nlo[:n] = hlo
-    nhi[:n] = hhi
-    nr[:n] = hr
-    ns[:n] = hs
+    for i in range(n):
+        nk[i] = hk[i]
+        nlo[i] = hlo[i]
+        nhi[i] = hhi[i]
+        nr[i] = hr[i]
+        ns[i] = hs[i]
     return nk, nlo, nhi, nr, ns
