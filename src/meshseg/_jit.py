@@ -193,21 +193,32 @@ def _compile_once_per_type(dispatcher):
 
 
 def _share_overloads_with_helpers():
-    """numba's own functions (``np.empty``, sorting, ...) compile once for helpers and kernels alike.
+    """numba's own functions (``np.empty``, ``np.full``, ...) compile once per argument types.
 
-    numba keeps the implementations of its overloads per *flags of the
-    calling function*, so a helper (compiled without the Python wrapper)
-    would compile every overload it uses a second time, beside the one
-    compiled for the kernels that have the wrapper. Only the flags an
-    overload inherits (``nrt``, ``fastmath``, ``error_model``,
-    ``forceinline``) change its code; the wrapper flags concern the
-    caller's own entry points. So while a function without a Python
-    wrapper is typed, its overloads are looked up under the wrapper flags
-    of an ordinary kernel (the inherited flags unchanged): one compile
-    each. Where numba's internals differ, nothing changes but the time.
+    numba keeps the implementations of its overloads per argument types
+    *and flags of the calling function*, so a helper (compiled without the
+    Python wrapper) would compile every overload it uses a second time,
+    beside the one compiled for the kernels that have the wrapper, and an
+    overload used inside another overload (``np.empty`` inside
+    ``np.zeros``) once more. Only the flags an overload inherits from its
+    caller (`INHERITED_FLAGS`) change its code; the others concern the
+    caller's own compilation (its wrappers, loop lifting, ...). So the
+    overload is looked up, and compiled if new, under flags that hold the
+    caller's inherited ones and nothing else: one compile per argument
+    types and inherited flags.
+
+    The answer is also remembered under a key of plain values: numba types
+    every call and operator by asking each of its overload templates in
+    turn (about 100,000 questions in a cold ``meshseg demo``, nearly all
+    answered from its cache), and its cache key compares the flags by
+    building a dictionary of all of their options each time, which cost
+    seconds of the first run. This holds for every numba function of the
+    process (their overloads are the same, found sooner); where numba's
+    internals differ, nothing changes but the time.
     """
     try:
         from numba.core import targetconfig
+        from numba.core.compiler import Flags
         from numba.core.typing import templates
 
         template = templates._OverloadFunctionTemplate
@@ -215,19 +226,42 @@ def _share_overloads_with_helpers():
         stack = targetconfig.ConfigStack
     except Exception:  # numba's internals moved: overloads compile per flags, as numba does
         return
+    found = {}  # (template, context, argument types, inherited flags) -> numba's answer
 
     def _get_impl(self, args, kws):
         flags = stack.top_or_none()
-        if flags is None or not getattr(flags, "no_cpython_wrapper", False):
+        if flags is None:
             return original(self, args, kws)
-        shared = flags.copy()
-        shared.no_cpython_wrapper = False
-        shared.no_cfunc_wrapper = True
-        with stack().enter(shared):
-            return original(self, args, kws)
+        inherited = []
+        for name in INHERITED_FLAGS:
+            if flags.is_set(name):
+                value = getattr(flags, name)
+                if not isinstance(value, (bool, int, str)):  # fastmath's option object
+                    value = (type(value).__name__, frozenset(getattr(value, "flags", ())))
+                inherited.append((name, value))
+        key = (type(self), self.context, tuple(args), tuple(kws.items()), tuple(inherited))
+        try:
+            return found[key]
+        except KeyError:  # new
+            pass
+        except TypeError:  # a type that cannot be hashed: numba's own lookup only
+            key = None
+        canonical = Flags()
+        for name in INHERITED_FLAGS:
+            if flags.is_set(name):
+                setattr(canonical, name, getattr(flags, name))
+        with stack().enter(canonical):
+            result = original(self, args, kws)
+        if key is not None:
+            found[key] = result
+        return result
 
     template._get_impl = _get_impl
 
+
+#: The flags numba's overloads inherit from the function that calls them
+#: (``Flags.inherit_if_not_set`` in numba's CPU target options).
+INHERITED_FLAGS = ("nrt", "fastmath", "error_model", "forceinline")
 
 _share_overloads_with_helpers()
 
