@@ -25,6 +25,9 @@ by ``GROWTH`` since its last fit. With measured noise, a union takes a kind
 of p parameters only with ``SUPPORT * p`` vertices or more (the plane
 any), and closed-form cylinders and spheres are screened before iterating.
 
+After merging, `meshseg.surface_refinement` unites the regions no surface
+explains and moves their faces to the surfaces beside them (S16-S17).
+
 Each merge is recorded (`SurfaceMerges`): the two regions, the new region
 id (``k, k + 1, ...`` after the ``k`` starting regions), the kind and the
 fit ratio, so that `SurfaceMerges.labels_at` replays any prefix.
@@ -65,11 +68,16 @@ class SurfaceMerges:
         The two regions of each merge, in order; region ``k + i`` is the
         union made by merge ``i``.
     kinds : (s,) str
-        The kind of each union.
+        The kind of each union (``"freeform"`` for the unions of
+        unexplained regions, `unite_unexplained`).
     ratios : (s,) float64
-        The fit ratio of each union (<= 1).
+        The fit ratio of each union (<= 1; NaN for those of
+        `unite_unexplained`).
     noise : float
         The measured noise the tolerances were derived from.
+    moves : (q, 2) int64
+        Faces moved after the merges (`surface_refinement.reassign_faces`),
+        in order: (face, the id of the region it joins).
     """
 
     start_labels: np.ndarray
@@ -77,28 +85,45 @@ class SurfaceMerges:
     kinds: np.ndarray
     ratios: np.ndarray
     noise: float
+    moves: np.ndarray = None
 
     @property
     def n_merges(self) -> int:
         return int(self.merges.shape[0])
 
-    def labels_at(self, n_merges=None) -> np.ndarray:
-        """The labels after the first `n_merges` merges (all by default),
-        numbered ``0..`` by first appearance."""
-        s = self.n_merges if n_merges is None else int(n_merges)
-        if not 0 <= s <= self.n_merges:
-            raise ValueError(f"`n_merges` must be in 0..{self.n_merges}, got {n_merges}")
+    def live_ids(self) -> np.ndarray:
+        """The id (start region or union) each start region ends in."""
         k = int(self.start_labels.max()) + 1 if self.start_labels.size else 0
+        s = self.n_merges
         parent = np.arange(k + s, dtype=np.int64)
         for i in range(s):
             a, b = self.merges[i]
             parent[a] = k + i
             parent[b] = k + i
-        # follow each start region to its last union (parents have larger ids)
         for r in range(k + s - 1, -1, -1):
             if parent[r] != r:
                 parent[r] = parent[parent[r]]
-        return relabel_first_appearance(parent[self.start_labels])
+        return parent[:k]
+
+    def labels_at(self, n_merges=None) -> np.ndarray:
+        """The labels after the first `n_merges` merges (all by default,
+        and then the face moves too), numbered ``0..`` by first appearance."""
+        s = self.n_merges if n_merges is None else int(n_merges)
+        if not 0 <= s <= self.n_merges:
+            raise ValueError(f"`n_merges` must be in 0..{self.n_merges}, got {n_merges}")
+        ids = _replace(self, s).live_ids()[self.start_labels]
+        if n_merges is None and self.moves is not None and self.moves.shape[0]:
+            ids = ids.copy()
+            ids[self.moves[:, 0]] = self.moves[:, 1]
+        return relabel_first_appearance(ids)
+
+
+def _replace(record, s):
+    """`record` cut to its first `s` merges."""
+    if s == record.n_merges:
+        return record
+    return SurfaceMerges(record.start_labels, record.merges[:s], record.kinds[:s], record.ratios[:s], record.noise,
+                         None)
 
 
 GROWTH = 1.25  # a region is fitted again once its area has grown this much since its last fit
@@ -407,3 +432,4 @@ class _State:
             self.sums.pop(r, None)
             self.base_area.pop(r, None)
             self.epoch.pop(r, None)
+

@@ -46,7 +46,7 @@ import numpy as np
 
 from ._validate import check_labels, check_mesh
 from .geometry import face_geometry
-from .surface_batch import Gathered, fit_planes_many, gather_many, shapes_many
+from .surface_batch import Gathered, face_setup, fit_planes_many, gather_many, shapes_many
 from .surface_measures import finish_many
 from .surface_measures import many as measure_many
 from .surface_measures import measure as measure_surface
@@ -175,11 +175,7 @@ class SurfaceMesh:
         self.areas = areas
         self.degenerate = degenerate
         self.fw = np.where(degenerate, 0.0, areas)  # weight of a face's normal
-        c0, c1, c2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-        self.centroids = (c0 + c1 + c2) / 3.0
-        e2 = [np.einsum("ij,ij->i", d, d) for d in (c1 - c0, c2 - c1, c0 - c2)]
-        self.edge_sq = (e2[0] + e2[1] + e2[2]) / 3.0
-        self.edge_max = np.sqrt(np.maximum(np.maximum(e2[0], e2[1]), e2[2]))
+        self.centroids, self.edge_sq, self.edge_max = face_setup(vertices, faces)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         self.diagonal = float(np.linalg.norm(hi - lo))
         self.floor = FLOOR_REL * self.diagonal
@@ -282,9 +278,12 @@ class SurfaceMesh:
         order = np.argsort(chunk, kind="stable")
         bounds = np.searchsorted(chunk[order], np.arange(n_chunks + 1))
         res_d, res_n, wts = [], [], []
-        for c in big:
-            fidx = order[bounds[c]:bounds[c + 1]]
-            vid, w, nrm, tri = self.gather(fidx)
+        sizes_big = bounds[big + 1] - bounds[big]
+        poff = np.concatenate([[0], np.cumsum(sizes_big)])
+        pfaces = order[np.repeat(bounds[big] - poff[:-1], sizes_big) + np.arange(poff[-1])]
+        g = gather_many(self, pfaces, poff)
+        for i in range(big.shape[0]):
+            fidx, vid, w, nrm, tri = g.region(i)
             if vid.shape[0] < NOISE_MIN_VERTICES:
                 continue
             out = _paraboloid_residuals(self.vertices[vid], w, tri, self.normals[fidx], self.fw[fidx])
@@ -376,7 +375,9 @@ class SurfaceMesh:
         `gathered`, the (vid, w, nrm, tri) of `gather`): the full vertex
         data, a sample of it for fitting and screening (every k-th vertex by
         id, and the faces whose smallest vertex is among them: the same
-        whatever the order of the faces), and the RMS edge length."""
+        whatever the order of the faces), the RMS edge length, the shape
+        factor (see `ratio`) and a memo of what the fits compute once for
+        all kinds (the sample's normal turn)."""
         vid, w, nrm, tri = self.gather(fidx) if gathered is None else gathered
         fa = self.areas[fidx]
         es = self.edge_sq[fidx]
@@ -388,7 +389,7 @@ class SurfaceMesh:
         shape = math.sqrt(float(fw[good] @ g) / float(fw[good].sum())) if good.any() else 0.0
         full = (fidx, vid, w, nrm, tri)
         if vid.shape[0] <= MAX_FIT_POINTS:
-            return full, full, ebar, shape
+            return full, full, ebar, shape, {}
         step = int(math.ceil(vid.shape[0] / MAX_FIT_POINTS))
         keep = np.zeros(vid.shape[0], dtype=bool)
         keep[::step] = True
@@ -400,7 +401,7 @@ class SurfaceMesh:
         used |= keep
         new = np.cumsum(used) - 1
         sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
-        return full, sample, ebar, shape
+        return full, sample, ebar, shape, {}
 
     def fit_kind(self, kind, prep, first=False, screen_all=False):
         """(parameters, measures on the sample) of one kind, or (None, None).
@@ -414,7 +415,10 @@ class SurfaceMesh:
             return None, None
         screen = None
         if kind in ("cone", "torus") or (screen_all and kind != "plane"):
-            screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * self.turn(snrm, stri))
+            memo = prep[4]  # the sample's turn, computed once for all kinds
+            if "turn" not in memo:
+                memo["turn"] = self.turn(snrm, stri)
+            screen = SCREEN * (self.floor + 2.0 * self.noise + prep[2] * memo["turn"])
         floor = self.floor if first else self.floor + self.noise
         par = fit(kind, self.vertices[svid], sw, snrm, scale_floor=floor, screen=screen)
         if par is None:
@@ -446,7 +450,7 @@ class SurfaceMesh:
         two triangles is a plane whatever its fit.
         """
         prep = cache["_prep"] if cache else self.prepare(fidx)
-        full, sample, _, shape = prep
+        full, sample, _, shape = prep[:4]
         n = int(full[1].shape[0])
         small = force_small and fidx.shape[0] <= 2
         best = None
