@@ -18,6 +18,13 @@ kept in numba's file cache (``__pycache__`` beside the module, or
   is a large part of a small kernel's compile time). Calling a helper from
   Python raises `TypeError` instead of entering the missing wrapper; tests
   reach a helper through the kernel that calls it.
+- **What numba compiles besides the kernels**: each distinct call of one of
+  its own functions (``np.empty(n)`` and ``np.empty(n, dtype=np.float64)``
+  are two) is compiled once per process and never cached. The kernels
+  therefore allocate float arrays without a dtype and the others with
+  ``dtype=np.<type>`` and an ``int64`` size, copy arrays by loops rather
+  than by slice assignment (whose shape check formats an error message),
+  and sort with `meshseg.stable_sort` rather than numba's sorts.
 """
 
 from __future__ import annotations

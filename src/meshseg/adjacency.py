@@ -171,7 +171,7 @@ def _vertex_stars(faces, n):
     for v in range(n):
         counts[v + 1] += counts[v]
     fill = counts[:-1].copy()
-    star = np.empty(counts[n], dtype=np.int32)
+    star = np.empty(np.int64(counts[n]), dtype=np.int32)
     for f in range(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
         star[fill[a]] = f

@@ -328,7 +328,7 @@ def _compact_kernel(lab, mx):
 
 @njit(cache=True, helper=True)
 def _edge_lengths(vertices, edges):
-    out = np.empty(edges.shape[0], dtype=np.float64)
+    out = np.empty(edges.shape[0])
     for e in range(edges.shape[0]):
         out[e] = _edge_len(vertices, edges[e, 0], edges[e, 1])
     return out

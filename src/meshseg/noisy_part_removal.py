@@ -178,7 +178,7 @@ def _shortest(src, dst, region, lim, bound, vertices, labels, e_off, e_faces, va
                 spv[lw] = lu
                 if nd < bound and (w == dst or nd + _edge_len(vertices, w, dst) < cut):
                     if size >= hk.shape[0]:
-                        hk = np.concatenate((hk, np.empty(hk.shape[0], dtype=np.float64)))
+                        hk = np.concatenate((hk, np.empty(hk.shape[0])))
                         hi = np.concatenate((hi, np.empty(hi.shape[0], dtype=np.int64)))
                     size = _heap_push(hk, hi, size, nd, lw)
     if not found:
@@ -206,7 +206,7 @@ def _slot_data(vadj_off, vadj_edge, edge_len, e_off, e_faces):
     mesh-border edge and ``(-2, -2)`` otherwise (look the faces up).
     """
     s = vadj_edge.shape[0]
-    length = np.empty(s, dtype=np.float64)
+    length = np.empty(s)
     faces = np.empty((s, 2), dtype=np.int32)
     for j in range(s):
         e = vadj_edge[j]

@@ -78,14 +78,14 @@ def _region_normals(labels, normals, areas, k):
 
 @njit(cache=True)
 def _region_normals_kernel(labels, normals, areas, k):
-    s = np.zeros((k, 3), dtype=np.float64)
+    s = np.zeros((k, 3))
     for f in range(labels.shape[0]):
         r = labels[f]
         a = areas[f]
         s[r, 0] += a * normals[f, 0]
         s[r, 1] += a * normals[f, 1]
         s[r, 2] += a * normals[f, 2]
-    out = np.zeros((k, 3), dtype=np.float64)
+    out = np.zeros((k, 3))
     for r in range(k):
         ln = math.sqrt(s[r, 0] * s[r, 0] + s[r, 1] * s[r, 1] + s[r, 2] * s[r, 2])
         if ln > 0:
