@@ -209,6 +209,7 @@ def _edges_and_faces(faces, offsets, star):
     buf_g = np.empty(cap, dtype=np.int64)
     buf_k = np.empty(cap, dtype=np.int64)
     order = np.empty(cap, dtype=np.int64)
+    key_b = np.empty(cap)  # buf_b as floats (exact below 2**53): one sort kernel for all keys
     for a in range(n):
         # The faces around a come from all over the face array: start
         # loading those of a later vertex now.
@@ -260,7 +261,9 @@ def _edges_and_faces(faces, offsets, star):
         # Group by b, keeping the star order (faces ascending) within a group:
         # a stable sort on b does both. The edges of a get ids in increasing b.
         if nb > 32:
-            stable_argsort(buf_b, nb, order)
+            for i in range(nb):
+                key_b[i] = buf_b[i]
+            stable_argsort(key_b, nb, order)
         else:
             for i in range(nb):
                 x = buf_b[i]

@@ -520,9 +520,13 @@ def _classify(labels, edges, e_off, e_faces, vf_off, vf, candidates, all_edges, 
                 bverts[nbv] = v
                 nbv += 1
                 bdeg[v] = -bdeg[v]  # collected
-    # ascending (numba's np.sort would be a second sort to compile)
+    # ascending (numba's np.sort would be a second sort to compile; the
+    # ids as floats, exact below 2**53, use the float version of ours)
+    keys = np.empty(nbv)
+    for i in range(nbv):
+        keys[i] = bverts[i]
     order = np.empty(nbv, dtype=np.int64)
-    stable_argsort(bverts, nbv, order)
+    stable_argsort(keys, nbv, order)
     sorted_verts = np.empty(nbv, dtype=np.int64)
     for i in range(nbv):
         sorted_verts[i] = bverts[order[i]]

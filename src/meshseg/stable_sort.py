@@ -9,7 +9,9 @@ so it compiles in a fraction of that, writes the order into the caller's
 buffer (no allocation for short inputs), and returns exactly the
 permutation of ``np.argsort(kind="stable")``: a stable sort's result is
 determined by the keys alone. Keys compare as numpy and numba order them:
-``NaN`` after every number, ``-0.0`` equal to ``0.0``.
+``NaN`` after every number, ``-0.0`` equal to ``0.0``. The kernels pass
+float64 keys only (integer ids as floats, exact below 2**53), so that it
+is compiled once.
 """
 
 from __future__ import annotations
