@@ -46,7 +46,7 @@ logger = logging.getLogger("meshseg")
 
 #: The cold ``meshseg demo`` as measured by ``benchmarks/bench_cold_start.py``
 #: (rounded up): what the first-use notice announces.
-COLD_START_SECONDS = 45
+COLD_START_SECONDS = 40
 
 _state = {"no_cache_warned": False, "notice": False}
 _lock = threading.Lock()
