@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import check_labels, check_mesh
-from .geometry import face_geometry
+from .geometry import face_geometry, normalise_scale
 from .surface_batch import Gathered, face_setup, fit_planes_many, gather_many, shapes_many
 from .surface_measures import finish_many
 from .surface_measures import many as measure_many
@@ -108,6 +108,20 @@ class Surfaces:
 
     def __len__(self):
         return int(self.kind.shape[0])
+
+    def rescaled(self, exponent):
+        """The same surfaces for the mesh scaled by ``2**exponent`` (exact):
+        distances, points, radii, offsets, the noise and the diagonal scale;
+        directions, angles, ratios and relative distances stay."""
+        e = int(exponent)
+        if not e:
+            return self
+        return Surfaces(kind=self.kind, rms_distance=np.ldexp(self.rms_distance, e),
+                        max_distance=np.ldexp(self.max_distance, e), rms_distance_rel=self.rms_distance_rel,
+                        max_distance_rel=self.max_distance_rel, rms_angle=self.rms_angle, fit_ratio=self.fit_ratio,
+                        noise=math.ldexp(self.noise, e), normal_noise=self.normal_noise,
+                        diagonal=math.ldexp(self.diagonal, e),
+                        _parameters=tuple(_in_units(par, e) for par in self._parameters))
 
     def parameters(self, region) -> dict:
         """The surface parameters of `region` (copies).
@@ -587,7 +601,7 @@ def _subset(g, regions):
     return Gathered(g.vid[vsel], g.w[vsel], g.nrm[vsel], g.tri[fsel], voff, g.fidx[fsel], foff)
 
 
-def fit_surfaces(vertices, faces, labels, *, _mesh=None):
+def fit_surfaces(vertices, faces, labels, *, _mesh=None, _exponent=0):
     """Fit a primitive surface to every region of a labelled mesh.
 
     Parameters
@@ -615,6 +629,9 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
     if _mesh is None:
         vertices, faces = check_mesh(vertices, faces)
         labels = check_labels(labels, faces.shape[0])
+        # fitted at a scale where squares cannot overflow or underflow, and
+        # given back in the input's units (exact: a power of two)
+        vertices, _exponent = normalise_scale(vertices)
         mesh = SurfaceMesh(vertices, faces)
     else:
         mesh = _mesh
@@ -672,7 +689,18 @@ def fit_surfaces(vertices, faces, labels, *, _mesh=None):
         normal_noise=math.degrees(mesh.normal_noise),
         diagonal=float(mesh.diagonal),
         _parameters=tuple(params),
-    )
+    ).rescaled(int(_exponent))
+
+
+_LENGTHS = ("offset", "point", "center", "apex", "radius", "major_radius", "minor_radius")
+
+
+def _in_units(par, exponent):
+    """Surface parameters of a mesh, for the mesh scaled by 2**exponent."""
+    if not exponent:
+        return par
+    return {k: (np.ldexp(v, exponent) if isinstance(v, np.ndarray) else math.ldexp(v, exponent))
+            if k in _LENGTHS else v for k, v in par.items()}
 
 
 def _over(value, tolerance):
