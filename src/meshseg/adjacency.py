@@ -23,6 +23,7 @@ from ._jit import njit
 
 from ._prefetch import prefetch
 from ._validate import canonical
+from .stable_sort import stable_argsort
 
 __all__ = ["Topology", "build_topology", "MAX_FACES", "FAN_LIMIT"]
 
@@ -155,7 +156,7 @@ def _topology_arrays(faces, n):
     return offsets, star, edges, face_edges, e_off, e_faces, pairs
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _vertex_stars(faces, n):
     """CSR of the faces around each vertex (a face listed once per distinct corner)."""
     m = faces.shape[0]
@@ -170,7 +171,7 @@ def _vertex_stars(faces, n):
     for v in range(n):
         counts[v + 1] += counts[v]
     fill = counts[:-1].copy()
-    star = np.empty(counts[n], dtype=np.int32)
+    star = np.empty(np.int64(counts[n]), dtype=np.int32)
     for f in range(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
         star[fill[a]] = f
@@ -184,7 +185,7 @@ def _vertex_stars(faces, n):
     return counts, star
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _edges_and_faces(faces, offsets, star):
     """Unique edges, the edge of each face side, and the faces of each edge.
 
@@ -208,6 +209,7 @@ def _edges_and_faces(faces, offsets, star):
     buf_g = np.empty(cap, dtype=np.int64)
     buf_k = np.empty(cap, dtype=np.int64)
     order = np.empty(cap, dtype=np.int64)
+    key_b = np.empty(cap)  # buf_b as floats (exact below 2**53): one sort kernel for all keys
     for a in range(n):
         # The faces around a come from all over the face array: start
         # loading those of a later vertex now.
@@ -259,7 +261,9 @@ def _edges_and_faces(faces, offsets, star):
         # Group by b, keeping the star order (faces ascending) within a group:
         # a stable sort on b does both. The edges of a get ids in increasing b.
         if nb > 32:
-            order[:nb] = np.argsort(buf_b[:nb], kind="mergesort")
+            for i in range(nb):
+                key_b[i] = buf_b[i]
+            stable_argsort(key_b, nb, order)
         else:
             for i in range(nb):
                 x = buf_b[i]
@@ -288,7 +292,7 @@ def _edges_and_faces(faces, offsets, star):
     return edges[:n_edges].copy(), face_edges, e_off[: n_edges + 1].copy(), e_faces[:n_inc].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _ring_position(e_faces, lo, hi, f):
     """Index of face `f` in the ascending ``e_faces[lo:hi]``."""
     while hi - lo > 1:
@@ -300,7 +304,7 @@ def _ring_position(e_faces, lo, hi, f):
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def ring_neighbours(e_faces, lo, hi, f):
     """The faces before and after face `f` in the ring ``e_faces[lo:hi]`` of
     a fan (D1b; ascending, the last followed by the first)."""
@@ -310,7 +314,7 @@ def ring_neighbours(e_faces, lo, hi, f):
     return prev, nxt
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _adjacent_on(e, f, g, e_off, e_faces):
     """Whether faces f and g, both on edge e, are adjacent through it (D1, D1b)."""
     lo = e_off[e]
@@ -321,7 +325,7 @@ def _adjacent_on(e, f, g, e_off, e_faces):
     return g == prev or g == nxt
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
     """Whether face g is adjacent to f through one of f's sides 0..k-1 (so
     the pair was emitted there)."""
@@ -335,7 +339,7 @@ def _shares_earlier_edge(face_edges, f, k, g, e_off, e_faces):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _face_pairs(face_edges, e_off, e_faces):
     m = face_edges.shape[0]
     # Room for every pair of faces on each edge (k faces -> k(k-1)/2 pairs,

@@ -28,6 +28,7 @@ from .adjacency import build_topology
 from .geometry import face_geometry
 from .labels import relabel_first_appearance
 from .shape_constraint import _lsc_merge
+from .stable_sort import stable_argsort
 
 __all__ = ["merge_triangles"]
 
@@ -220,14 +221,16 @@ def _order_keys(dots):
     return keys, shift, pbits
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _sort_run(keys, i, j, dots, mask):
     """Stable sort of ``keys[i:j]`` by decreasing dot of their positions
     (``key & mask``); its own kernel: the temporaries would otherwise cost
     reference counting on every step of `_sorted_pairs`' loop."""
     run = keys[i:j].copy()
     pos = (run & mask).astype(np.int64)
-    sub = np.argsort(-dots[pos], kind="mergesort")
+    neg = -dots[pos]
+    sub = np.empty(j - i, np.int64)
+    stable_argsort(neg, j - i, sub)
     for a in range(j - i):
         keys[i + a] = run[sub[a]]
 
@@ -238,7 +241,7 @@ def _sort_run(keys, i, j, dots, mask):
 # face within its region.
 
 
-@njit(cache=True)
+@njit(cache=True, helper=True)
 def _find(parent, parity, x):
     # First pass: root and parity of x.
     root = x
