@@ -103,7 +103,7 @@ def test_page_data_round_trip():
     shown = a["positions"].reshape(-1, 3)[idx]
     # an exact power-of-two scaling of the vertices, into [-1, 1)
     e = int(np.frexp(np.abs(v).max())[1])
-    assert 0.5 <= np.abs(np.ldexp(v, -e)).max() < 1.0
+    assert 0.5 <= np.abs(np.ldexp(v, -e)).max() < 1.0 and meta["position_exponent"] == e
     np.testing.assert_array_equal(shown, np.ldexp(v[f], -e).astype(np.float32))
     np.testing.assert_array_equal(a["labels_triangle_merging"], seg.stage_labels["triangle_merging"])
     np.testing.assert_array_equal(a["labels_boundary_trimming"], seg.labels)

@@ -163,11 +163,13 @@ def _surfaces_meta(seg, final):
 
 
 def display_positions(vertices):
-    """The float32 positions the page stores: `vertices` times the power of
-    two that puts their largest magnitude in [0.5, 1) (`normalise_scale`)."""
+    """(float32 positions, e): what the page stores, `vertices` times
+    ``2**-e``, the power of two that puts their largest magnitude in [0.5, 1)
+    (`normalise_scale`); the page's ``ray`` and ``project`` undo it."""
     from .geometry import normalise_scale
 
-    return normalise_scale(np.asarray(vertices, dtype=np.float64))[0].astype(np.float32)
+    scaled, e = normalise_scale(np.ascontiguousarray(vertices, dtype=np.float64))
+    return scaled.astype(np.float32), int(e)
 
 
 def html_document(vertices, faces, segmentation, *, title=None):
@@ -211,7 +213,8 @@ def html_document(vertices, faces, segmentation, *, title=None):
     # (noisy float32 coordinates deflate by a few percent, at a cost), scaled
     # by the power of two that brings them into [-1, 1) (exact; the page
     # frames the camera on them, so a mesh at 1e300 or 1e-300 shows as one at 1)
-    put("positions", display_positions(v[order]), "<f4", level=0)
+    shown, position_exponent = display_positions(v[order])
+    put("positions", shown, "<f4", level=0)
     put("index_codes", codes, "u1")
 
     stages = []
@@ -258,6 +261,7 @@ def html_document(vertices, faces, segmentation, *, title=None):
         "parameters": params,
         "n_vertices": int(order.shape[0]),
         "n_faces": int(f.shape[0]),
+        "position_exponent": position_exponent,  # positions = vertices * 2**-position_exponent
         "stages": stages,
         "final_stage": final,
         "region_angle": params.get("region_angle"),

@@ -464,11 +464,14 @@
     // The triangle under a pixel: the nearest one the ray through the
     // pixel's centre hits (Moller-Trumbore, both sides), on the CPU.
     const ray = new T.Vector3();
+    // the page's positions are the mesh's times 2**-position_exponent (exact):
+    // ray() and project() speak the mesh's own units
+    const unit = Math.pow(2, meta.position_exponent || 0);
     function rayAt(x, y) { // from the eye through the centre of pixel (x, y)
       const w = canvas.clientWidth, h = canvas.clientHeight;
       const px = Math.floor(x) + 0.5, py = Math.floor(y) + 0.5;
       ray.set(px / w * 2 - 1, 1 - py / h * 2, 0.5).unproject(camera).sub(camera.position).normalize();
-      return { origin: camera.position.toArray(), direction: ray.toArray() };
+      return { origin: camera.position.toArray().map((c) => c * unit), direction: ray.toArray() };
     }
     function faceAt(x, y) {
       const w = canvas.clientWidth, h = canvas.clientHeight;
@@ -503,7 +506,7 @@
       return current ? current.labels[f] : f;
     }
     function project(p) {
-      const v = new T.Vector3(p[0], p[1], p[2]).project(camera);
+      const v = new T.Vector3(p[0] / unit, p[1] / unit, p[2] / unit).project(camera);
       return [(v.x + 1) / 2 * canvas.clientWidth, (1 - v.y) / 2 * canvas.clientHeight];
     }
 
