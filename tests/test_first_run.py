@@ -193,3 +193,16 @@ def test_two_processes_that_need_a_kernel_at_once_compile_it_once(tmp_path):
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [err for _, err in outs]
     assert sorted(out.split() for out, _ in outs) == [["0", "1"], ["1", "0"]]  # one compiled, one loaded
+
+
+def test_the_commands_ask_the_helper_for_what_they_will_run():
+    """A run that merges by surfaces or writes them has the helper compile the surface kernels."""
+    from meshseg.cli_commands import _helper_groups
+
+    assert "surfaces" in _helper_groups({**meshseg.PRESETS["cad"]}, ("seg",))
+    assert "surfaces" in _helper_groups({**meshseg.PRESETS["paper"], "surfaces": False}, ("surfaces",))
+    plain = _helper_groups({**meshseg.PRESETS["paper"], "surfaces": False}, ("seg", "ply"))
+    assert "surfaces" not in plain and "pictures" not in plain
+    assert "pictures" in _helper_groups({**meshseg.PRESETS["paper"]}, ("html",))
+    # every group named is one the helper knows
+    assert set(_helper_groups({"surfaces": True}, ("html", "surfaces"))) <= {k[0] for k in _warmup.KERNELS}

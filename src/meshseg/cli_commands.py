@@ -137,10 +137,17 @@ def _input_stats(mesh, stats):
 def _start_compile_helper(params, formats=()):
     from .pipeline import _start_compile_helper as start
 
+    start(params["region_angle"], params["trim_angle"], extra=_helper_groups(params, formats))
+
+
+def _helper_groups(params, formats=()):
+    """The `meshseg._warmup` groups a command needs beyond the stages it runs."""
     extra = ["reading", "statistics"]
+    if params.get("surfaces") or "surfaces" in formats:
+        extra.append("surfaces")
     if any(f in ("html", "png") for f in formats):
         extra.append("pictures")
-    start(params["region_angle"], params["trim_angle"], extra=extra)
+    return extra
 
 
 def _stages_that_run(params):
