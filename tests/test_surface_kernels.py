@@ -105,6 +105,8 @@ def _random_regions(rng, n_faces):
 @SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 15), n_faces=st.integers(1, 14))
 def test_gather_many_matches_gather(seed, n_vertices, n_faces):
+    """The compiled gathering against the numpy one, region by region, and
+    one region at a time (`SurfaceMesh.gather`) against both."""
     from meshseg.surface_batch import gather_many
 
     rng = np.random.default_rng(seed)
@@ -114,11 +116,15 @@ def test_gather_many_matches_gather(seed, n_vertices, n_faces):
     g = gather_many(mesh, order, foff)
     for r in range(foff.shape[0] - 1):
         fidx, vid, w, nrm, tri = g.region(r)
-        want = mesh.gather(order[foff[r]:foff[r + 1]])
+        want = mesh.gather_reference(order[foff[r]:foff[r + 1]])
         assert np.array_equal(fidx, order[foff[r]:foff[r + 1]])
         assert np.array_equal(vid, want[0]) and np.array_equal(tri, want[3])
         np.testing.assert_allclose(w, want[1], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(nrm, want[2], rtol=1e-9, atol=1e-12)
+        alone = mesh.gather(order[foff[r]:foff[r + 1]])
+        assert np.array_equal(alone[0], vid) and np.array_equal(alone[3], tri)
+        assert np.array_equal(alone[1], w) and np.array_equal(alone[2], nrm)
+    assert (mesh.gather_arrays()[4] == -1).all()  # the scratch is left as it was found
 
 
 @SETTINGS

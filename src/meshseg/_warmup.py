@@ -52,7 +52,7 @@ KERNELS = (
     ("triangle_merging", "shape_constraint", "_lsc_kernel", "float64[:, ::1], int32[:, ::1], float64, float64, boolean, boolean, int64, int64, boolean, int32[::1], int32[::1], float64[:, :], int32[:, :], float64[:, ::1], int64"),
     ("common", "labels", "_relabel_dense", "int64[::1], int64"),
     ("surfaces", "surface_batch", "_face_setup", "float64[:, ::1], int64[:, ::1]"),
-    ("surfaces", "surface_batch", "_gather_kernel", "int64[:, ::1], int64[::1], int64[::1], float64[::1], float64[::1], float64[:, ::1], int64"),
+    ("surfaces", "surface_batch", "_gather_kernel", "int64[:, ::1], int64[::1], int64[::1], float64[::1], float64[::1], float64[:, ::1], int64[::1]"),
     ("surfaces", "surface_measures", "_sums_many", "int64[::1], float64[:, ::1], float64[:, ::1], int64[::1], float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], bool[::1]"),
     ("surfaces", "surface_fit_kernels", "_frame", "float64[:, ::1], float64[::1]"),
     ("surfaces", "surface_fit_kernels", "_plane", "float64[:, ::1], float64[::1], float64[:, ::1], float64"),

@@ -9,8 +9,9 @@ here the same arithmetic runs over all of them in a few array passes:
   third of the area of the region's faces at them) and area-weighted mean
   normals, and the faces in local numbering: `SurfaceMesh.gather` for all
   regions, in one compiled pass (`_gather_kernel`: a scratch slot per mesh
-  vertex marks the region's vertices, each region's few are sorted; the
-  sums run in the order numpy's ``bincount`` would, face by face);
+  vertex, kept by the `SurfaceMesh` and left as it was found, marks the
+  region's vertices, each region's few are sorted; the sums run in the
+  order numpy's ``bincount`` would, face by face);
 * `face_setup`: the centroids, mean squared edge lengths and longest edges
   of all faces, one compiled pass;
 * `fit_planes_many`: `surface_fitting.fit("plane", ...)` for all regions:
@@ -57,18 +58,16 @@ def gather_many(mesh, fidx, foff):
     """`SurfaceMesh.gather` of every region of (fidx, foff) at once."""
     fidx = np.ascontiguousarray(fidx, dtype=np.int64)
     foff = np.ascontiguousarray(foff, dtype=np.int64)
-    vid, w, nrm, tri, voff = _gather_kernel(
-        np.ascontiguousarray(mesh.faces, dtype=np.int64), fidx, foff, np.ascontiguousarray(mesh.areas, dtype=np.float64),
-        np.ascontiguousarray(mesh.fw, dtype=np.float64), np.ascontiguousarray(mesh.normals, dtype=np.float64),
-        np.int64(mesh.vertices.shape[0]))
+    faces, areas, fw, normals, slot = mesh.gather_arrays()
+    vid, w, nrm, tri, voff = _gather_kernel(faces, fidx, foff, areas, fw, normals, slot)
     return Gathered(vid, w, nrm, tri, voff, fidx, foff)
 
 
 @njit(cache=True, nogil=True)
-def _gather_kernel(faces, fidx, foff, areas, fw, normals, n_vertices):  # pragma: no cover - compiled
+def _gather_kernel(faces, fidx, foff, areas, fw, normals, slot):  # pragma: no cover - compiled
+    # slot: one int64 per mesh vertex, -1 on entry and again on return
     k = foff.shape[0] - 1
     t = fidx.shape[0]
-    slot = np.full(n_vertices, -1, dtype=np.int64)
     vid = np.empty(3 * t, dtype=np.int64)
     tri = np.empty((t, 3), dtype=np.int64)
     voff = np.zeros(k + 1, dtype=np.int64)

@@ -195,11 +195,31 @@ class SurfaceMesh:
         self.floor = FLOOR_REL * self.diagonal
         self.noise = 0.0
         self.normal_noise = 0.0
+        self._gather = None
 
     # -- region data ---------------------------------------------------------
 
+    def gather_arrays(self):
+        """(faces, areas, fw, normals, slot) as the compiled gathering takes
+        them; `slot` is its scratch, one -1 per vertex (made once)."""
+        if self._gather is None:
+            nv = self.vertices.shape[0]
+            self._gather = (np.ascontiguousarray(self.faces, dtype=np.int64),
+                            np.ascontiguousarray(self.areas, dtype=np.float64),
+                            np.ascontiguousarray(self.fw, dtype=np.float64),
+                            np.ascontiguousarray(self.normals, dtype=np.float64),
+                            np.full(nv, -1, dtype=np.int64))
+        return self._gather
+
     def gather(self, fidx):
-        """Vertices (ids, weights, unit normals) of the faces `fidx`."""
+        """Vertices (ids ascending, weights, unit normals) and local faces of
+        the faces `fidx`: `gather_reference`, compiled (`surface_batch`)."""
+        fidx = np.ascontiguousarray(fidx, dtype=np.int64)
+        g = gather_many(self, fidx, np.array([0, fidx.shape[0]], dtype=np.int64))
+        return g.vid, g.w, g.nrm, g.tri
+
+    def gather_reference(self, fidx):
+        """`gather` in numpy (one ``unique`` of the corners and ``bincount``s)."""
         corners = self.faces[fidx].ravel()
         vid, inv = np.unique(corners, return_inverse=True)
         a3 = np.repeat(self.areas[fidx] / 3.0, 3)
