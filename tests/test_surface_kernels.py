@@ -128,6 +128,34 @@ def test_gather_many_matches_gather(seed, n_vertices, n_faces):
 
 
 @SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 40), n_faces=st.integers(1, 60),
+       step=st.integers(1, 7))
+def test_region_setup_and_sampling_match_numpy(seed, n_vertices, n_faces, step):
+    from meshseg.surface_batch import region_setup, sample_faces
+
+    rng = np.random.default_rng(seed)
+    v, faces = _random_mesh(rng, n_vertices, n_faces)
+    mesh = SurfaceMesh(v, faces)
+    fidx = np.sort(rng.choice(n_faces, rng.integers(1, n_faces + 1), replace=False))
+    vid, w, nrm, tri = mesh.gather_reference(fidx)
+    # the numpy form
+    fa, es, fw = mesh.areas[fidx], mesh.edge_sq[fidx], mesh.fw[fidx]
+    ebar = np.sqrt(fa @ es / fa.sum()) if fa.sum() > 0 else np.sqrt(es.mean())
+    good = fw > 0
+    shape = np.sqrt(fw[good] @ (0.75 * es[good] / fa[good] ** 2) / fw[good].sum()) if good.any() else 0.0
+    got = region_setup(fidx, mesh.areas, mesh.edge_sq, mesh.fw)
+    np.testing.assert_allclose(got, (ebar, shape), rtol=1e-12)
+    keep = np.zeros(vid.shape[0], dtype=bool)
+    keep[::step] = True
+    fsel = keep[tri.min(axis=1)]
+    used = keep.copy()
+    used[tri[fsel].ravel()] = True
+    new = np.cumsum(used) - 1
+    g_fsel, g_used, g_new = sample_faces(np.ascontiguousarray(tri, dtype=np.int64), vid.shape[0], step)
+    assert np.array_equal(g_fsel, fsel) and np.array_equal(g_used, used) and np.array_equal(g_new, new)
+
+
+@SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), n_vertices=st.integers(3, 15), n_faces=st.integers(0, 14))
 def test_face_setup_matches_numpy(seed, n_vertices, n_faces):
     from meshseg.surface_batch import face_setup

@@ -53,6 +53,7 @@ KERNELS = (
     ("common", "labels", "_relabel_dense", "int64[::1], int64"),
     ("surfaces", "surface_batch", "_face_setup", "float64[:, ::1], int64[:, ::1]"),
     ("surfaces", "surface_batch", "_gather_kernel", "int64[:, ::1], int64[::1], int64[::1], float64[::1], float64[::1], float64[:, ::1], int64[::1]"),
+    ("surfaces", "surface_batch", "region_setup", "int64[::1], float64[::1], float64[::1], float64[::1]"),
     ("surfaces", "surface_measures", "_sums_many", "int64[::1], float64[:, ::1], float64[:, ::1], int64[::1], float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], bool[::1]"),
     ("surfaces", "surface_fit_kernels", "_frame", "float64[:, ::1], float64[::1]"),
     ("surfaces", "surface_fit_kernels", "_plane", "float64[:, ::1], float64[::1], float64[:, ::1], float64"),

@@ -119,6 +119,65 @@ def _gather_kernel(faces, fidx, foff, areas, fw, normals, slot):  # pragma: no c
     return vid, w, nrm, tri, voff
 
 
+@njit(cache=True, nogil=True)
+def region_setup(fidx, areas, edge_sq, fw):  # pragma: no cover - compiled
+    """(RMS edge length, shape factor) of the faces `fidx` (`SurfaceMesh.prepare`).
+
+    The RMS edge length is area weighted (plain where no face has area);
+    the shape factor is the RMS over faces with a normal of
+    ``sqrt(sum_i 1 / h_i^2) = sqrt(3 edge_sq / (4 A^2))``, weighted as the
+    normals are (h_i the heights of a face, A its area).
+    """
+    sa = 0.0
+    sae = 0.0
+    se = 0.0
+    num = 0.0
+    den = 0.0
+    for j in range(fidx.shape[0]):
+        f = fidx[j]
+        a = areas[f]
+        e = edge_sq[f]
+        sa += a
+        sae += a * e
+        se += e
+        if fw[f] > 0:
+            num += fw[f] * (0.75 * e / (a * a))
+            den += fw[f]
+    n = fidx.shape[0]
+    ebar = math.sqrt(sae / sa) if sa > 0 else (math.sqrt(se / n) if n else 0.0)
+    shape = math.sqrt(num / den) if den > 0 else 0.0
+    return ebar, shape
+
+
+@njit(cache=True, nogil=True)
+def sample_faces(tri, n_vertices, step):  # pragma: no cover - compiled
+    """The sample of a large region (`SurfaceMesh.prepare`): every `step`-th
+    of its `n_vertices` vertices (local ids, ascending by mesh id), the
+    faces whose smallest local vertex is one of them, and the vertices those
+    faces use. Returns (faces kept (t,) bool, vertices kept (n,) bool, the
+    kept vertices' new numbers (n,) int64)."""
+    t = tri.shape[0]
+    fsel = np.zeros(t, dtype=np.bool_)
+    used = np.zeros(n_vertices, dtype=np.bool_)
+    for i in range(0, n_vertices, step):
+        used[i] = True
+    for j in range(t):
+        low = min(tri[j, 0], min(tri[j, 1], tri[j, 2]))
+        if low % step == 0:
+            fsel[j] = True
+    for j in range(t):
+        if fsel[j]:
+            for c in range(3):
+                used[tri[j, c]] = True
+    new = np.empty(n_vertices, dtype=np.int64)
+    count = -1
+    for i in range(n_vertices):
+        if used[i]:
+            count += 1
+        new[i] = count
+    return fsel, used, new
+
+
 def face_setup(vertices, faces):
     """(centroids (m, 3), mean squared edge length (m,), longest edge (m,)) of every face."""
     return _face_setup(np.ascontiguousarray(vertices, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64))

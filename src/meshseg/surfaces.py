@@ -46,7 +46,8 @@ import numpy as np
 
 from ._validate import check_labels, check_mesh
 from .geometry import face_geometry, normalise_scale
-from .surface_batch import Gathered, face_setup, fit_planes_many, gather_many, shapes_many
+from .surface_batch import (Gathered, face_setup, fit_planes_many, gather_many, region_setup, sample_faces,
+                            shapes_many)
 from .surface_measures import finish_many
 from .surface_measures import many as measure_many
 from .surface_measures import measure as measure_surface
@@ -412,28 +413,15 @@ class SurfaceMesh:
         factor (see `ratio`) and a memo of what the fits compute once for
         all kinds (the sample's normal turn)."""
         vid, w, nrm, tri = self.gather(fidx) if gathered is None else gathered
-        fa = self.areas[fidx]
-        es = self.edge_sq[fidx]
-        ebar = math.sqrt(float(fa @ es / fa.sum()) if fa.sum() > 0 else float(es.mean()))
-        fw = self.fw[fidx]
-        good = fw > 0
-        # sum_i 1/h_i^2 = sum_i e_i^2 / (4 A^2) = 3 edge_sq / (4 A^2)
-        g = 0.75 * es[good] / (fa[good] * fa[good])
-        shape = math.sqrt(float(fw[good] @ g) / float(fw[good].sum())) if good.any() else 0.0
+        faces, areas, fw, _, _ = self.gather_arrays()
+        fidx = np.ascontiguousarray(fidx, dtype=np.int64)
+        ebar, shape = region_setup(fidx, areas, np.ascontiguousarray(self.edge_sq, dtype=np.float64), fw)
         full = (fidx, vid, w, nrm, tri)
         if vid.shape[0] <= MAX_FIT_POINTS:
             return full, full, ebar, shape, {}
         step = int(math.ceil(vid.shape[0] / MAX_FIT_POINTS))
-        keep = np.zeros(vid.shape[0], dtype=bool)
-        keep[::step] = True
-        fsel = keep[tri.min(axis=1)]
-        # the sampled faces' vertices, renumbered
-        sub_tri = tri[fsel]
-        used = np.zeros(vid.shape[0], dtype=bool)
-        used[sub_tri.ravel()] = True
-        used |= keep
-        new = np.cumsum(used) - 1
-        sample = (fidx[fsel], vid[used], w[used], nrm[used], new[sub_tri])
+        fsel, used, new = sample_faces(np.ascontiguousarray(tri, dtype=np.int64), vid.shape[0], step)
+        sample = (fidx[fsel], vid[used], w[used], nrm[used], new[tri[fsel]])
         return full, sample, ebar, shape, {}
 
     def fit_kind(self, kind, prep, first=False, screen_all=False):
