@@ -217,13 +217,15 @@ def _region_sums(code, par, vertices, vid, w, nrm, tri, fidx, normals, areas, de
             dy = vertices[vid[a_], 1] - vertices[vid[b_], 1]
             dz = vertices[vid[a_], 2] - vertices[vid[b_], 2]
             length = math.sqrt(dx * dx + dy * dy + dz * dz)
-            th_s = 0.0  # a plane's normal does not turn
+            # the smaller of the surface's and the mesh's turn along the edge:
+            # acos falls, so it is the acos of the larger cosine (one acos);
+            # a plane's normal does not turn
+            th = 0.0
             if code != 0:
                 cs = abs(sn[a_, 0] * sn[b_, 0] + sn[a_, 1] * sn[b_, 1] + sn[a_, 2] * sn[b_, 2])
-                th_s = math.acos(min(max(cs, 0.0), 1.0))
-            cm = abs(nrm[a_, 0] * nrm[b_, 0] + nrm[a_, 1] * nrm[b_, 1] + nrm[a_, 2] * nrm[b_, 2])
-            th_m = math.acos(min(max(cm, 0.0), 1.0))
-            sag = length * min(th_s, th_m) / 8.0
+                cm = abs(nrm[a_, 0] * nrm[b_, 0] + nrm[a_, 1] * nrm[b_, 1] + nrm[a_, 2] * nrm[b_, 2])
+                th = math.acos(min(max(max(cs, cm), 0.0), 1.0))
+            sag = length * th / 8.0
             sag_sq += sag * sag
             if sag > sag_max:
                 sag_max = sag
