@@ -556,9 +556,13 @@ def measure_noise(mesh, labels, gathered=None):
     """
     labels = np.asarray(labels, dtype=np.int64)
     k = int(labels.max()) + 1 if labels.size else 0
-    order, foff = region_order(labels, k)
+    if gathered is None:
+        order, foff = region_order(labels, k)
+        g = gather_many(mesh, order, foff)
+    else:  # made from region_order's faces and offsets
+        g = gathered
+        order, foff = g.fidx, g.foff
     regions = [order[foff[r]:foff[r + 1]] for r in range(k)]
-    g = gather_many(mesh, order, foff) if gathered is None else gathered
     counts = g.counts
     fits = [None] * k
     for r in np.flatnonzero(counts >= NOISE_MIN_VERTICES).tolist():
