@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -105,6 +105,14 @@ class SurfaceMerges:
                 parent[r] = parent[parent[r]]
         return parent[:k]
 
+    def region_ids(self, labels) -> np.ndarray:
+        """For labels ``0..`` of the faces as the record gives them
+        (`labels_at` before the moves), the record's id of each region."""
+        labels = np.asarray(labels, dtype=np.int64)
+        ids = np.empty(int(labels.max()) + 1 if labels.size else 0, dtype=np.int64)
+        ids[labels] = self.live_ids()[self.start_labels]
+        return ids
+
     def labels_at(self, n_merges=None) -> np.ndarray:
         """The labels after the first `n_merges` merges (all by default,
         and then the face moves too), numbered ``0..`` by first appearance."""
@@ -122,8 +130,7 @@ def _replace(record, s):
     """`record` cut to its first `s` merges."""
     if s == record.n_merges:
         return record
-    return SurfaceMerges(record.start_labels, record.merges[:s], record.kinds[:s], record.ratios[:s], record.noise,
-                         None)
+    return replace(record, merges=record.merges[:s], kinds=record.kinds[:s], ratios=record.ratios[:s], moves=None)
 
 
 GROWTH = 1.25  # a region is fitted again once its area has grown this much since its last fit

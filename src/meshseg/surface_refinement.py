@@ -26,12 +26,14 @@ from __future__ import annotations
 
 import heapq
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from . import surface_measures as sm
 from .surface_fitting import N_PARAMETERS
-from .surface_merging import SUPPORT, SurfaceMerges
+from .surface_batch import shapes_many
+from .surface_merging import SUPPORT
 from .surfaces import region_face_lists
 
 __all__ = ["region_surfaces", "unite_unexplained", "reassign_faces"]
@@ -44,8 +46,9 @@ def region_surfaces(mesh, labels, k):
         if fidx.shape[0] == 0:
             out.append(("freeform", {}, False))
             continue
-        kind, par = mesh.select(fidx, force_small=False)[:2]
-        n = np.unique(mesh.faces[fidx]).shape[0]
+        prep = mesh.prepare(fidx)
+        kind, par = mesh.select(fidx, cache={"_prep": prep}, force_small=False)[:2]
+        n = prep[0][1].shape[0]  # the region's vertices
         out.append((kind, par, kind != "freeform" and n >= SUPPORT * N_PARAMETERS[kind]))
     return out
 
@@ -113,9 +116,7 @@ def unite_unexplained(mesh, labels, record, face_pairs, angle, surfaces=None):
     for r in range(k):
         groups.setdefault(root(r), []).append(r)
     # the record's id of each current region, then its unions in order
-    live = record.live_ids()[record.start_labels]
-    current = np.empty(k, dtype=np.int64)
-    current[labels] = live
+    current = record.region_ids(labels)
     k0 = int(record.start_labels.max()) + 1
     merges, kinds, ratios = [record.merges], [record.kinds], [record.ratios]
     next_id = k0 + record.n_merges
@@ -130,8 +131,8 @@ def unite_unexplained(mesh, labels, record, face_pairs, angle, surfaces=None):
         merges.append(np.array(added, dtype=np.int64))
         kinds.append(np.full(len(added), "freeform", dtype="<U8"))
         ratios.append(np.full(len(added), np.nan))
-    record = SurfaceMerges(record.start_labels, np.concatenate(merges).reshape(-1, 2), np.concatenate(kinds),
-                           np.concatenate(ratios), record.noise, record.moves)
+    record = replace(record, merges=np.concatenate(merges).reshape(-1, 2), kinds=np.concatenate(kinds),
+                     ratios=np.concatenate(ratios))
     out = record.labels_at()
     # the surfaces of the new regions: a united one is freeform
     first = np.full(k, -1, dtype=np.int64)
@@ -185,40 +186,28 @@ def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
     region = labels.copy()
     state = {}  # explained region -> [sums, sorted vertex ids, shape numerator, shape denominator]
 
-    def face_shape(f):
-        if not mesh.fw[f] > 0:
-            return 0.0, 0.0
-        return float(mesh.fw[f] * 0.75 * mesh.edge_sq[f] / (mesh.areas[f] * mesh.areas[f])), float(mesh.fw[f])
+    def shape_sums(fidx):  # the shape factor's numerator and denominator (`shapes_many`)
+        _, num, den = shapes_many(mesh, fidx, np.array([0, fidx.shape[0]]))
+        return float(num[0]), float(den[0])
 
-    def face_sums(kind, par, f):
-        vid = np.unique(faces[f])
-        tri = np.searchsorted(vid, faces[f])[None, :]
-        w = np.full(vid.shape[0], 0.0)
-        np.add.at(w, tri[0], mesh.areas[f] / 3.0)
-        if not w.any():
-            w[:] = 1.0
-        nrm = np.repeat(mesh.normals[f][None, :], vid.shape[0], axis=0)
-        fidx = np.array([f], dtype=np.int64)
-        return sm.sums(kind, par, mesh.vertices, vid, w, nrm, tri, fidx, mesh.normals, mesh.areas, mesh.degenerate)
+    def sums_of(kind, par, fidx):  # the measure sums of the faces `fidx` against a surface
+        vid, w, nrm, tri = mesh.gather(fidx)
+        return sm.sums(kind, par, mesh.vertices, vid, w, nrm, tri, fidx, mesh.normals, mesh.areas,
+                       mesh.degenerate), vid
 
     def region_state(r):
         if r not in state:
             kind, par, _ = surfaces[r]
-            fidx, vid, w, nrm, tri = (lists[r], *mesh.gather(lists[r]))
-            sums = sm.sums(kind, par, mesh.vertices, vid, w, nrm, tri, fidx, mesh.normals, mesh.areas,
-                           mesh.degenerate)
-            num = den = 0.0
-            for f in fidx.tolist():
-                a, b = face_shape(f)
-                num, den = num + a, den + b
-            state[r] = [sums, vid, num, den]
+            sums, vid = sums_of(kind, par, lists[r])
+            state[r] = [sums, vid, *shape_sums(lists[r])]
         return state[r]
 
     def score(f, r):
         kind, par, _ = surfaces[r]
         sums, vid, num, den = region_state(r)
-        add = face_sums(kind, par, f)
-        a, b = face_shape(f)
+        one = np.array([f], dtype=np.int64)
+        add = sums_of(kind, par, one)[0]
+        a, b = shape_sums(one)
         new = np.setdiff1d(faces[f], vid, assume_unique=False).shape[0]
         shape = math.sqrt((num + a) / (den + b)) if den + b > 0 else 0.0
         tot = sm.combine(sums, add)
@@ -237,9 +226,7 @@ def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
 
     for f in np.flatnonzero(~explained[labels]).tolist():
         push(f)
-    live = record.live_ids()[record.start_labels]
-    ids = np.empty(k, dtype=np.int64)
-    ids[labels] = live
+    ids = record.region_ids(labels)
     moves = []
     while heap:
         q, f, r, ver = heapq.heappop(heap)
@@ -265,6 +252,5 @@ def reassign_faces(mesh, labels, record, face_pairs, surfaces=None):
     if not moves:
         return labels, record
     old = record.moves if record.moves is not None else np.zeros((0, 2), dtype=np.int64)
-    record = SurfaceMerges(record.start_labels, record.merges, record.kinds, record.ratios, record.noise,
-                           np.concatenate([old, np.array(moves, dtype=np.int64)]))
+    record = replace(record, moves=np.concatenate([old, np.array(moves, dtype=np.int64)]))
     return record.labels_at(), record
