@@ -246,3 +246,15 @@ def test_fit_surfaces_matches_the_region_by_region_reference(tri_angle):
                 assert got.parameters(r)[key] == val
             else:
                 np.testing.assert_allclose(got.parameters(r)[key], val, rtol=1e-6, atol=1e-9)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(KINDS))
+def test_unpack_inverts_pack(seed, kind):
+    par = _random_surface(np.random.default_rng(seed), kind)
+    code, vec = surface_measures.pack(kind, par)
+    assert code == surface_measures.KIND_CODES[kind]
+    back = surface_measures.unpack(kind, vec)
+    assert set(back) == set(par)
+    for key, val in par.items():
+        np.testing.assert_array_equal(back[key], val)

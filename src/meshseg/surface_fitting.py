@@ -36,9 +36,9 @@ import math
 import numpy as np
 
 from .surface_fit_kernels import HUBER_K, fit_packed
-from .surface_measures import KIND_CODES
+from .surface_measures import KIND_CODES, unpack
 
-__all__ = ["KINDS", "N_PARAMETERS", "fit", "unpack", "distances", "surface_normals", "principal_curvature"]
+__all__ = ["KINDS", "N_PARAMETERS", "fit", "distances", "surface_normals", "principal_curvature"]
 
 KINDS = ("plane", "cylinder", "cone", "sphere", "torus")
 N_PARAMETERS = {"plane": 3, "sphere": 4, "cylinder": 5, "cone": 6, "torus": 7}
@@ -147,17 +147,3 @@ def fit(kind, p, w, nrm, scale_floor=0.0, screen=None):
         return None
     ok, vec = fit_packed(KIND_CODES[kind], p, w, nrm, scale_floor, screen)
     return unpack(kind, vec) if ok else None
-
-
-def unpack(kind, vec):
-    """The parameter dict of a packed surface (`surface_measures.pack`)."""
-    if kind == "plane":
-        return {"normal": vec[:3].copy(), "offset": float(vec[3])}
-    if kind == "sphere":
-        return {"center": vec[:3].copy(), "radius": float(vec[3])}
-    if kind == "cylinder":
-        return {"axis": vec[:3].copy(), "point": vec[3:6].copy(), "radius": float(vec[6])}
-    if kind == "cone":
-        return {"apex": vec[:3].copy(), "axis": vec[3:6].copy(), "half_angle": float(vec[6])}
-    return {"axis": vec[:3].copy(), "center": vec[3:6].copy(), "major_radius": float(vec[6]),
-            "minor_radius": float(vec[7])}

@@ -25,7 +25,7 @@ import numpy as np
 
 from ._jit import njit
 
-__all__ = ["KIND_CODES", "N_SUMS", "pack", "measure", "sums", "many", "combine", "finish", "finish_many"]
+__all__ = ["KIND_CODES", "N_SUMS", "pack", "unpack", "measure", "sums", "many", "combine", "finish", "finish_many"]
 
 N_SUMS = 9
 
@@ -49,6 +49,20 @@ def pack(kind, par):
     out = np.zeros(8)
     out[: len(vec)] = vec
     return KIND_CODES[kind], out
+
+
+def unpack(kind, vec):
+    """The parameter dict of a packed surface: the inverse of `pack`."""
+    if kind == "plane":
+        return {"normal": vec[:3].copy(), "offset": float(vec[3])}
+    if kind == "sphere":
+        return {"center": vec[:3].copy(), "radius": float(vec[3])}
+    if kind == "cylinder":
+        return {"axis": vec[:3].copy(), "point": vec[3:6].copy(), "radius": float(vec[6])}
+    if kind == "cone":
+        return {"apex": vec[:3].copy(), "axis": vec[3:6].copy(), "half_angle": float(vec[6])}
+    return {"axis": vec[:3].copy(), "center": vec[3:6].copy(), "major_radius": float(vec[6]),
+            "minor_radius": float(vec[7])}
 
 
 def measure(kind, par, vertices, vid, w, nrm, tri, fidx, normals, areas, degenerate):
