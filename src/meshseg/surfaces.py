@@ -40,7 +40,7 @@ shape``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -117,12 +117,9 @@ class Surfaces:
         e = int(exponent)
         if not e:
             return self
-        return Surfaces(kind=self.kind, rms_distance=np.ldexp(self.rms_distance, e),
-                        max_distance=np.ldexp(self.max_distance, e), rms_distance_rel=self.rms_distance_rel,
-                        max_distance_rel=self.max_distance_rel, rms_angle=self.rms_angle, fit_ratio=self.fit_ratio,
-                        noise=math.ldexp(self.noise, e), normal_noise=self.normal_noise,
-                        diagonal=math.ldexp(self.diagonal, e),
-                        _parameters=tuple(_in_units(par, e) for par in self._parameters))
+        return replace(self, rms_distance=np.ldexp(self.rms_distance, e), max_distance=np.ldexp(self.max_distance, e),
+                       noise=math.ldexp(self.noise, e), diagonal=math.ldexp(self.diagonal, e),
+                       _parameters=tuple(_in_units(par, e) for par in self._parameters))
 
     def parameters(self, region) -> dict:
         """The surface parameters of `region` (copies).
@@ -413,9 +410,9 @@ class SurfaceMesh:
         factor (see `ratio`) and a memo of what the fits compute once for
         all kinds (the sample's normal turn)."""
         vid, w, nrm, tri = self.gather(fidx) if gathered is None else gathered
-        faces, areas, fw, _, _ = self.gather_arrays()
+        _, areas, fw, _, _ = self.gather_arrays()
         fidx = np.ascontiguousarray(fidx, dtype=np.int64)
-        ebar, shape = region_setup(fidx, areas, np.ascontiguousarray(self.edge_sq, dtype=np.float64), fw)
+        ebar, shape = region_setup(fidx, areas, self.edge_sq, fw)
         full = (fidx, vid, w, nrm, tri)
         if vid.shape[0] <= MAX_FIT_POINTS:
             return full, full, ebar, shape, {}
