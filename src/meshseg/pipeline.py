@@ -436,8 +436,8 @@ def _merge_surfaces(ctx, labels, tri_angle):
     and their faces move to the surfaces beside them that fit them (S17).
     """
     from .surface_merging import surface_merging
-    from .surface_refinement import reassign_faces, unite_unexplained
-    from .surfaces import SurfaceMesh, measure_noise
+    from .surface_refinement import reassign_faces, region_surface, region_surfaces, unite_unexplained
+    from .surfaces import SurfaceMesh, measure_noise, region_face_lists
 
     # on the normalised coordinates, as the stages: scale invariant, and no square overflows
     mesh = SurfaceMesh(ctx.vertices, ctx.faces, ctx.normals, ctx.areas, ctx.degenerate)
@@ -447,13 +447,13 @@ def _merge_surfaces(ctx, labels, tri_angle):
     out, record = surface_merging(mesh, labels, pairs)
     angle = tri_angle
     for _ in range(3):
-        from .surfaces import region_face_lists
-
         k = int(out.max()) + 1
         free = np.zeros(k, dtype=bool)
+        known = {}  # the surfaces found here serve the tidying below when this is the last round
         for r, fidx in enumerate(region_face_lists(out, k)):
-            if fidx.shape[0] > 2 and mesh.select(fidx)[0] == "freeform":
-                free[r] = True
+            if fidx.shape[0] > 2:
+                known[r] = region_surface(mesh, fidx)
+                free[r] = known[r][0] == "freeform"
         if not free.any():
             break
         angle = angle / 2.0
@@ -464,7 +464,9 @@ def _merge_surfaces(ctx, labels, tri_angle):
         key = np.where(inside, k + roots, out)
         start = relabel_first_appearance(key)
         out, record = surface_merging(mesh, start, pairs)
-    out, record, surfaces = unite_unexplained(mesh, out, record, pairs, tri_angle)
+        known = {}  # merged again: nothing found above holds
+    surfaces = region_surfaces(mesh, out, int(out.max()) + 1, known) if out.size else None
+    out, record, surfaces = unite_unexplained(mesh, out, record, pairs, tri_angle, surfaces)
     out, record = reassign_faces(mesh, out, record, pairs, surfaces)
     if ctx.exponent:  # the noise in the input's units
         record = dataclasses.replace(record, noise=math.ldexp(record.noise, ctx.exponent))

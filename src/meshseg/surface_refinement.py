@@ -36,21 +36,25 @@ from .surface_batch import shapes_many
 from .surface_merging import SUPPORT
 from .surfaces import region_face_lists
 
-__all__ = ["region_surfaces", "unite_unexplained", "reassign_faces"]
+__all__ = ["region_surface", "region_surfaces", "unite_unexplained", "reassign_faces"]
 
 
-def region_surfaces(mesh, labels, k):
-    """(kind, parameters, explained) of every region ``0..k-1`` of `labels`."""
-    out = []
-    for fidx in region_face_lists(labels, k):
-        if fidx.shape[0] == 0:
-            out.append(("freeform", {}, False))
-            continue
-        prep = mesh.prepare(fidx)
-        kind, par = mesh.select(fidx, cache={"_prep": prep}, force_small=False)[:2]
-        n = prep[0][1].shape[0]  # the region's vertices
-        out.append((kind, par, kind != "freeform" and n >= SUPPORT * N_PARAMETERS[kind]))
-    return out
+def region_surface(mesh, fidx):
+    """(kind, parameters, explained) of the region made of the faces `fidx`."""
+    if fidx.shape[0] == 0:
+        return "freeform", {}, False
+    prep = mesh.prepare(fidx)
+    kind, par = mesh.select(fidx, cache={"_prep": prep}, force_small=False)[:2]
+    n = prep[0][1].shape[0]  # the region's vertices
+    return kind, par, kind != "freeform" and n >= SUPPORT * N_PARAMETERS[kind]
+
+
+def region_surfaces(mesh, labels, k, known=None):
+    """`region_surface` of every region ``0..k-1`` of `labels`; `known`
+    maps regions to theirs when found already."""
+    known = {} if known is None else known
+    return [known[r] if r in known else region_surface(mesh, fidx)
+            for r, fidx in enumerate(region_face_lists(labels, k))]
 
 
 def unite_unexplained(mesh, labels, record, face_pairs, angle, surfaces=None):
